@@ -1,0 +1,400 @@
+"""Display of saliency maps: heat maps, overlays with the 0.75 isocontour, panels, timelines.
+
+Images are RGB uint8 numpy arrays (H, W, 3) in and out; maps are 2-D (numpy or torch; a
+(1, h, w) or (1, 1, h, w) tensor is accepted) at their native resolution, usually pyramid
+level 8. Upsampling to the frame uses the project's MATLAB-exact cubic resize
+(:func:`avsm_torch.resize.resize_to`, the cubic size form of Z, ALGORITHM.md §10); values are
+clipped to the colour range for display only.
+
+Value range. ``vmin``/``vmax`` set the range mapped to the colour scale and, for contours, to
+[0, 1]. ``None`` (the default of :func:`overlay` and :func:`isocontours`) rescales by the
+native map's own minimum and maximum ("the [0, 1]-rescaled map", right for raw-scale maps such
+as ``russell2014``'s saliency). For maps that already lie in [0, 1] (VSM, ASM, AVSM1–2, AVSM3
+rescaled) pass ``vmin=0, vmax=1`` so that 0.75 keeps its absolute meaning.
+
+Contours. ALGORITHM.md §10 thresholds at the native level-8 resolution; for drawing on the
+frame this module draws the isocontour of the **upsampled** (cubic, then rescaled) map at the
+threshold, traced with sub-pixel marching squares (contourpy). It differs from the native
+thresholded region only by the interpolation between level-8 samples.
+"""
+from __future__ import annotations
+
+import io
+import math
+import os
+from pathlib import Path
+from typing import Any, Collection, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import cv2
+import numpy as np
+
+from .io.writers import atomic_write_bytes
+
+__all__ = [
+    "CONTOUR_COLOR",
+    "heatmap",
+    "isocontours",
+    "draw_contours",
+    "overlay",
+    "panel",
+    "threshold_crossings",
+    "timeline_plot",
+]
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+#: Colour of the isocontour (RGB): cyan, drawn over a black outline; it stands out on both
+#: the dark and the bright end of the inferno heat map and on natural images.
+CONTOUR_COLOR: Tuple[int, int, int] = (0, 255, 255)
+_COLORMAP = cv2.COLORMAP_INFERNO
+
+
+def _as_map(m: Any, name: str = "m") -> np.ndarray:
+    """(h, w) float64 numpy copy of a numpy/torch map; checks rank and finiteness."""
+    if hasattr(m, "detach") and hasattr(m, "cpu"):
+        m = m.detach().cpu().double().numpy()
+    if not isinstance(m, np.ndarray):
+        raise TypeError(f"{name}: expected a 2-D numpy array or torch tensor, got {type(m).__name__}")
+    if m.ndim >= 2 and int(np.prod(m.shape[:-2])) == 1:
+        m = m.reshape(m.shape[-2:])
+    if m.ndim != 2 or m.shape[0] < 1 or m.shape[1] < 1:
+        raise ValueError(f"{name}: expected a map of shape (h, w) (or (1, h, w), (1, 1, h, w)), got {m.shape}")
+    if not (np.issubdtype(m.dtype, np.floating) or np.issubdtype(m.dtype, np.integer)):
+        raise TypeError(f"{name}: expected a numeric map, got dtype {m.dtype}")
+    m = m.astype(np.float64)
+    if not np.isfinite(m).all():
+        raise ValueError(f"{name}: the map holds NaN or infinite values")
+    return m
+
+
+def _check_image(image: Any, name: str = "image") -> np.ndarray:
+    if not isinstance(image, np.ndarray):
+        raise TypeError(f"{name}: expected an (H, W, 3) uint8 numpy array, got {type(image).__name__}")
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise ValueError(f"{name}: expected shape (H, W, 3), got {image.shape}")
+    if image.dtype != np.uint8:
+        raise TypeError(f"{name}: expected dtype uint8, got {image.dtype}")
+    return image
+
+
+def _check_size(size: Any, name: str = "size") -> Tuple[int, int]:
+    try:
+        h, w = (int(s) for s in size)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected (H, W), got {size!r}") from None
+    if h < 1 or w < 1 or (h, w) != tuple(size):
+        raise ValueError(f"{name}: expected (H, W) with positive integers, got {size!r}")
+    return h, w
+
+
+def _upsample(m: np.ndarray, size: Optional[Tuple[int, int]]) -> np.ndarray:
+    """Cubic size form of Z (MATLAB-exact) to ``size``; identity when the size is the same."""
+    if size is None or tuple(size) == m.shape:
+        return m
+    import torch
+
+    from .resize import resize_to  # the project's MATLAB-exact resampling
+
+    return resize_to(torch.from_numpy(m), (int(size[0]), int(size[1]))).numpy()
+
+
+def _range(m: np.ndarray, vmin: Optional[float], vmax: Optional[float]) -> Tuple[float, float]:
+    """The value range mapped to [0, 1]: given bounds, or the native map's min and max."""
+    lo = float(m.min()) if vmin is None else float(vmin)
+    hi = float(m.max()) if vmax is None else float(vmax)
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise ValueError(f"vmin, vmax: expected finite bounds, got {vmin}, {vmax}")
+    if vmin is not None and vmax is not None and hi <= lo:
+        raise ValueError(f"vmax: expected a value above vmin = {lo}, got {hi}")
+    return lo, hi
+
+
+def _unit(m: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """``(m - lo) / (hi - lo)``; all zeros for a constant map (no contour, no NaN)."""
+    span = hi - lo
+    if span <= 1e-12 * max(1.0, abs(hi), abs(lo)):
+        return np.zeros_like(m)
+    return (m - lo) / span
+
+
+def _colorize(u: np.ndarray) -> np.ndarray:
+    g = np.rint(np.clip(u, 0.0, 1.0) * 255.0).astype(np.uint8)
+    return cv2.cvtColor(cv2.applyColorMap(g, _COLORMAP), cv2.COLOR_BGR2RGB)
+
+
+def heatmap(
+    m: Any,
+    size: Optional[Tuple[int, int]] = None,
+    vmin: Optional[float] = 0.0,
+    vmax: Optional[float] = 1.0,
+) -> np.ndarray:
+    """Colour a map with the perceptual ``inferno`` colormap.
+
+    Args:
+        m: the map (h, w).
+        size: output ``(H, W)``; the map is upsampled with the MATLAB-exact cubic resize
+            (default: the map's own size).
+        vmin, vmax: values shown as the darkest and brightest colour (clipped outside);
+            ``None`` takes the native map's minimum / maximum.
+
+    Returns:
+        (H, W, 3) uint8 RGB.
+    """
+    a = _as_map(m)
+    lo, hi = _range(a, vmin, vmax)
+    up = _upsample(a, None if size is None else _check_size(size))
+    return _colorize(_unit(up, lo, hi))
+
+
+def _contours_of_unit(u: np.ndarray, threshold: float) -> List[np.ndarray]:
+    import contourpy
+
+    gen = contourpy.contour_generator(z=u, name="serial", line_type="Separate")
+    return [np.asarray(line, dtype=np.float64) for line in gen.lines(float(threshold)) if len(line) >= 2]
+
+
+def isocontours(
+    m: Any,
+    threshold: float = 0.75,
+    size: Optional[Tuple[int, int]] = None,
+    vmin: Optional[float] = None,
+    vmax: Optional[float] = None,
+) -> List[np.ndarray]:
+    """Isocontour polylines of the rescaled (and upsampled) map at ``threshold``.
+
+    The map is upsampled to ``size`` (cubic, MATLAB-exact), mapped to [0, 1] with
+    ``vmin``/``vmax`` (default: its native min and max) and traced at ``threshold`` with
+    sub-pixel marching squares.
+
+    Args:
+        m: the map (h, w).
+        threshold: level in the rescaled map (default 0.75, ALGORITHM.md §10).
+        size: ``(H, W)`` of the image the contours are for (default the map's size).
+        vmin, vmax: value range mapped to [0, 1].
+
+    Returns:
+        A list of (N, 2) float64 arrays of ``(x, y)`` image pixel coordinates (pixel centres
+        at integers, x to the right, y down). A closed contour repeats its first point at the
+        end; a contour cut by the image border is open.
+    """
+    a = _as_map(m)
+    if isinstance(threshold, bool) or not isinstance(threshold, (int, float, np.integer, np.floating)):
+        raise TypeError(f"threshold: expected a number, got {type(threshold).__name__}")
+    if not math.isfinite(float(threshold)):
+        raise ValueError(f"threshold: expected a finite level, got {threshold}")
+    lo, hi = _range(a, vmin, vmax)
+    up = _upsample(a, None if size is None else _check_size(size))
+    return _contours_of_unit(_unit(up, lo, hi), float(threshold))
+
+
+def draw_contours(
+    image: np.ndarray,
+    contours: Sequence[np.ndarray],
+    color: Tuple[int, int, int] = CONTOUR_COLOR,
+    thickness: Optional[int] = None,
+) -> np.ndarray:
+    """Draw polylines (as from :func:`isocontours`) on a copy of ``image``, anti-aliased,
+    in ``color`` over a black outline. ``thickness`` defaults to ``max(1, min(H, W) // 150)``."""
+    img = _check_image(image).copy()
+    t = max(1, min(img.shape[:2]) // 150) if thickness is None else int(thickness)
+    if t < 1:
+        raise ValueError(f"thickness: expected >= 1, got {thickness}")
+    shift = 4
+    pts = [np.rint(c * (1 << shift)).astype(np.int32).reshape(-1, 1, 2) for c in contours if len(c) >= 2]
+    if pts:
+        cv2.polylines(img, pts, False, (0, 0, 0), t + 2, cv2.LINE_AA, shift)
+        cv2.polylines(img, pts, False, tuple(int(c) for c in color), t, cv2.LINE_AA, shift)
+    return img
+
+
+def overlay(
+    image: np.ndarray,
+    m: Any,
+    threshold: float = 0.75,
+    alpha: float = 0.45,
+    vmin: Optional[float] = None,
+    vmax: Optional[float] = None,
+    contour: bool = True,
+) -> np.ndarray:
+    """Heat map blended over ``image`` with the isocontour at ``threshold``.
+
+    The map is upsampled to the image size (cubic, MATLAB-exact), mapped to [0, 1] with
+    ``vmin``/``vmax`` (default: the native map's min and max, "the [0, 1]-rescaled map"),
+    coloured (clipped for display) and blended with weight ``alpha``; the contour of the
+    **upsampled** rescaled map at ``threshold`` is drawn in :data:`CONTOUR_COLOR`.
+
+    Args:
+        image: (H, W, 3) uint8 RGB.
+        m: the map (h, w), any resolution.
+        threshold: contour level in the rescaled map (default 0.75).
+        alpha: heat-map weight in [0, 1].
+        vmin, vmax: value range mapped to [0, 1] (``0, 1`` for VSM/ASM/AVSM maps).
+        contour: draw the isocontour (default True).
+
+    Returns:
+        (H, W, 3) uint8 RGB.
+    """
+    img = _check_image(image)
+    if not (isinstance(alpha, (int, float)) and 0.0 <= float(alpha) <= 1.0):
+        raise ValueError(f"alpha: expected a weight in [0, 1], got {alpha!r}")
+    a = _as_map(m)
+    lo, hi = _range(a, vmin, vmax)
+    u = _unit(_upsample(a, img.shape[:2]), lo, hi)
+    heat = _colorize(u)
+    out = cv2.addWeighted(img, 1.0 - float(alpha), heat, float(alpha), 0.0)
+    if contour:
+        out = draw_contours(out, _contours_of_unit(u, threshold))
+    return out
+
+
+def _label(tile: np.ndarray, text: str) -> None:
+    """Write ``text`` in the top-left corner of ``tile`` (in place), white on a dark box."""
+    scale = max(0.35, tile.shape[0] / 400.0)
+    thick = max(1, int(round(scale * 1.5)))
+    (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thick)
+    pad = max(2, th // 3)
+    cv2.rectangle(tile, (0, 0), (min(tile.shape[1] - 1, tw + 2 * pad), th + base + 2 * pad), (0, 0, 0), -1)
+    cv2.putText(tile, text, (pad, th + pad), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), thick, cv2.LINE_AA)
+
+
+def panel(
+    frame: np.ndarray,
+    maps: Mapping[str, Any],
+    ncols: int = 3,
+    tile_width: int = 320,
+    contours: Collection[str] = (),
+    threshold: float = 0.75,
+    ranges: Optional[Mapping[str, Tuple[float, float]]] = None,
+    frame_label: str = "frame",
+) -> np.ndarray:
+    """The frame and the named maps side by side in a labelled grid.
+
+    Tiles are filled row by row: the frame first, then the maps in the mapping's order, each
+    drawn as a heat map at the tile size (cubic upsampling). Empty cells are black.
+
+    Args:
+        frame: (H, W, 3) uint8 RGB.
+        maps: name → map (h, w); the name is the tile's label.
+        ncols: tiles per row.
+        tile_width: width of every tile in pixels; the height follows the frame's aspect
+            ratio. Both are rounded to even numbers (video encoders want even sizes).
+        contours: names of the maps (e.g. the fusion maps) that get the isocontour at
+            ``threshold``.
+        threshold: contour level in the rescaled map (default 0.75).
+        ranges: name → ``(vmin, vmax)`` for maps on a fixed scale (e.g. ``(0, 1)`` for VSM,
+            ASM, AVSM1); other maps are shown by their own min and max.
+        frame_label: label of the frame tile.
+
+    Returns:
+        (rows · tile_h, cols · tile_w, 3) uint8 RGB with ``cols = min(ncols, 1 + len(maps))``.
+    """
+    img = _check_image(frame, "frame")
+    if not isinstance(maps, Mapping):
+        raise TypeError(f"maps: expected a mapping name -> map, got {type(maps).__name__}")
+    if isinstance(ncols, bool) or not isinstance(ncols, int) or ncols < 1:
+        raise ValueError(f"ncols: expected an integer >= 1, got {ncols!r}")
+    if isinstance(tile_width, bool) or not isinstance(tile_width, int) or tile_width < 16:
+        raise ValueError(f"tile_width: expected an integer >= 16, got {tile_width!r}")
+    unknown = set(contours) - set(maps)
+    if unknown:
+        raise ValueError(f"contours: names not in maps: {sorted(unknown)}")
+    ranges = {} if ranges is None else dict(ranges)
+    tw = tile_width - tile_width % 2
+    th = max(2, int(round(tw * img.shape[0] / img.shape[1])))
+    th -= th % 2
+    tiles = [cv2.resize(img, (tw, th), interpolation=cv2.INTER_AREA)]
+    _label(tiles[0], frame_label)
+    for name, m in maps.items():
+        a = _as_map(m, f"maps[{name!r}]")
+        vmin, vmax = ranges.get(name, (None, None))
+        lo, hi = _range(a, vmin, vmax)
+        u = _unit(_upsample(a, (th, tw)), lo, hi)
+        tile = _colorize(u)
+        if name in contours:
+            tile = draw_contours(tile, _contours_of_unit(u, threshold), thickness=1)
+        _label(tile, str(name))
+        tiles.append(tile)
+    cols = min(ncols, len(tiles))
+    rows = -(-len(tiles) // cols)
+    out = np.zeros((rows * th, cols * tw, 3), np.uint8)
+    for i, tile in enumerate(tiles):
+        r, c = divmod(i, cols)
+        out[r * th : (r + 1) * th, c * tw : (c + 1) * tw] = tile
+    return out
+
+
+def threshold_crossings(values: Sequence[float], threshold: float = 0.75) -> Tuple[np.ndarray, np.ndarray]:
+    """Frames where a series crosses ``threshold``.
+
+    Returns:
+        ``(up, down)`` int arrays: ``up`` holds the frames k with ``v[k] > threshold`` whose
+        predecessor is ``<= threshold`` (frame 0 counts when it starts above), ``down`` the
+        frames k with ``v[k] <= threshold`` whose predecessor is above.
+    """
+    v = np.asarray(values, dtype=np.float64).reshape(-1)
+    above = v > float(threshold)
+    prev = np.concatenate([[False], above[:-1]])
+    return np.flatnonzero(above & ~prev), np.flatnonzero(~above & prev)
+
+
+def timeline_plot(
+    path: PathLike,
+    peaks: Mapping[str, Sequence[float]],
+    rate: float,
+    threshold: float = 0.75,
+    start: float = 0.0,
+    title: Optional[str] = None,
+) -> Path:
+    """Plot each map's peak salience over time and save it atomically as a PNG.
+
+    Frame k is drawn at ``start + k / rate`` seconds. A dashed line marks ``threshold``;
+    filled triangles (▲) mark the frames where a series rises above it, hollow ones (▽) where
+    it falls back (:func:`threshold_crossings`).
+
+    Args:
+        path: the output ``.png``.
+        peaks: name → per-frame peak values.
+        rate: analysis frames per second.
+        threshold: the salience threshold (default 0.75).
+        start: time of frame 0 in seconds.
+        title: optional figure title.
+
+    Returns:
+        The path written.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    if not isinstance(peaks, Mapping) or len(peaks) == 0:
+        raise ValueError("peaks: expected a non-empty mapping name -> sequence of per-frame peaks")
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (math.isfinite(rate) and rate > 0):
+        raise ValueError(f"rate: expected a positive number of frames per second, got {rate!r}")
+    series: Dict[str, np.ndarray] = {}
+    for name, vals in peaks.items():
+        v = np.asarray(vals, dtype=np.float64).reshape(-1)
+        if v.size == 0:
+            raise ValueError(f"peaks[{name!r}]: expected at least one value")
+        if not np.isfinite(v).all():
+            raise ValueError(f"peaks[{name!r}]: holds NaN or infinite values")
+        series[str(name)] = v
+
+    fig = Figure(figsize=(10, 4), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    for name, v in series.items():
+        t = start + np.arange(v.size) / rate
+        (line,) = ax.plot(t, v, lw=1.4, label=name)
+        up, down = threshold_crossings(v, threshold)
+        ax.plot(t[up], v[up], "^", color=line.get_color(), ms=7)
+        ax.plot(t[down], v[down], "v", mfc="none", color=line.get_color(), ms=7)
+    ax.axhline(threshold, color="0.3", ls="--", lw=1.0, label=f"threshold {threshold:g}")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("peak salience")
+    if title:
+        ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8, ncol=min(4, len(series) + 1))
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return atomic_write_bytes(path, buf.getvalue())
