@@ -1,0 +1,32 @@
+"""The Itti–Koch–Niebur 1998 baseline as D. Walther's SaliencyToolbox computes it by default (ITTI.md).
+
+Example:
+    >>> from avsm_torch.itti import Itti1998
+    >>> out = Itti1998()(torch.rand(2, 3, 480, 640))
+    >>> out.saliency.shape, out.conspicuity["color"].shape
+"""
+from .center_surround import CenterSurround, attenuation_width, cs_pairs
+from .features import IttiFeatures
+from .gabor import GaborOrientation, gabor_kernel
+from .model import FEATURES, NORMTYPES, Itti1998, IttiOutput, build_itti1998
+from .normalization import IterativeNormalization, LocalMaxNormalization, range_rescale
+from .pyramid import DyadicPyramid, pyramid_sizes
+
+__all__ = [
+    "Itti1998",
+    "IttiOutput",
+    "build_itti1998",
+    "FEATURES",
+    "NORMTYPES",
+    "IttiFeatures",
+    "DyadicPyramid",
+    "pyramid_sizes",
+    "GaborOrientation",
+    "gabor_kernel",
+    "CenterSurround",
+    "cs_pairs",
+    "attenuation_width",
+    "IterativeNormalization",
+    "LocalMaxNormalization",
+    "range_rescale",
+]

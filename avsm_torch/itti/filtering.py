@@ -1,0 +1,84 @@
+"""Energy-preserving 1-D filtering along one image axis (the toolbox's ``sepConv2PreserveEnergy``).
+
+Zero-padded correlation whose border samples are rescaled so that the taps falling outside the
+array are replaced by the full kernel mass (ITTI.md §5.1, §8.2):
+
+    y[i] = (sum over t with 0 <= i + t < n of a_t x[i + t]) * A / (sum over the same t of a_t)
+
+with ``A`` the sum of all taps.  Samples whose taps all fall inside keep the plain weighted sum
+(factor exactly 1).  This also works when the kernel is longer than the array.
+
+Two forms are provided: a strided convolution (pyramid REDUCE on large images) and a dense
+axis matrix (the normalisation's small level-5 maps), both with the border factors applied as a
+separate multiplication after the weighted sum, as the toolbox does.
+"""
+from __future__ import annotations
+
+from typing import List, Tuple
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+__all__ = ["energy_factors", "axis_filter_matrix", "filter_axis_conv"]
+
+
+def energy_factors(n: int, taps: List[float]) -> Tensor:
+    """Border factors ``A / partial`` (1 in the interior) for an axis of length ``n``.
+
+    Args:
+        n: axis length (>= 1).
+        taps: correlation weights at offsets ``-r .. r`` (odd length ``2r + 1``).
+
+    Returns:
+        float64 host tensor of shape (n,).
+    """
+    k = len(taps)
+    r = (k - 1) // 2
+    full = 0.0
+    for v in taps:
+        full += v
+    w = torch.tensor(taps, dtype=torch.float64)
+    idx = torch.arange(n, dtype=torch.int64).unsqueeze(1) + torch.arange(-r, r + 1, dtype=torch.int64).unsqueeze(0)
+    inside = (idx >= 0) & (idx < n)
+    partial = (w.unsqueeze(0) * inside.to(torch.float64)).sum(dim=1)
+    interior = inside.all(dim=1)
+    return torch.where(interior, torch.ones_like(partial), full / partial)
+
+
+def axis_filter_matrix(n: int, taps: List[float]) -> Tuple[Tensor, Tensor]:
+    """Dense zero-padded correlation matrix (n, n) and its border factors (n,), float64 host.
+
+    ``y = (A @ x) * f`` along the axis is the energy-preserving filtering of ``x``.
+    """
+    k = len(taps)
+    r = (k - 1) // 2
+    w = torch.tensor(taps, dtype=torch.float64)
+    i = torch.arange(n, dtype=torch.int64).unsqueeze(1)
+    j = torch.arange(n, dtype=torch.int64).unsqueeze(0)
+    off = j - i + r
+    valid = (off >= 0) & (off < k)
+    a = torch.where(valid, w[off.clamp(0, k - 1)], torch.zeros((n, n), dtype=torch.float64))
+    return a, energy_factors(n, taps)
+
+
+def filter_axis_conv(x: Tensor, weight: Tensor, factors: Tensor, dim: int, stride: int) -> Tensor:
+    """Zero-padded correlation of (N, 1, H, W) along ``dim`` (-2 or -1), kept at every ``stride``-th
+    sample from 0 (``n // stride`` samples when ``stride`` is 2), times the border ``factors``.
+
+    Args:
+        x: (N, 1, H, W) maps.
+        weight: 1-D correlation taps (K,) in ``x``'s dtype and device.
+        factors: border factors at the kept samples, (n_out,).
+        dim: -2 (rows, vertical filtering) or -1 (columns, horizontal filtering).
+        stride: 1 (same size) or 2 (REDUCE decimation).
+    """
+    k = weight.shape[0]
+    r = (k - 1) // 2
+    n = x.shape[dim]
+    n_out = n // stride if stride > 1 else n
+    if dim == -2:
+        y = F.conv2d(x, weight.view(1, 1, k, 1), stride=(stride, 1), padding=(r, 0))
+        return y[:, :, :n_out, :] * factors.view(-1, 1)
+    y = F.conv2d(x, weight.view(1, 1, 1, k), stride=(1, stride), padding=(0, r))
+    return y[:, :, :, :n_out] * factors

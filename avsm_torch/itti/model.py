@@ -1,0 +1,290 @@
+"""``Itti1998``: the Itti–Koch–Niebur saliency map as D. Walther's SaliencyToolbox computes it by default.
+
+Pipeline (ITTI.md): feature images (RG, BY, I) → dyadic pyramids → Gabor orientation maps on the
+intensity pyramid → centre-surround maps at the map level (nearest resampling, |X_c − X_s|, border
+attenuation) → N(·; [0, 10]) per map → sum over pairs, N(·; [0, 0]) per sub-channel → sum over a
+feature's sub-channels and N(·; [0, 0]) when it has several → weight w_f / P_f / n_F → sum →
+N(·; [0, 2]).  All sub-channels travel in the channel dimension; only the few pyramid levels and
+centre-surround pairs are looped over.
+"""
+from __future__ import annotations
+
+from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
+
+import torch
+from torch import Tensor, nn
+
+from .center_surround import CenterSurround
+from .features import IttiFeatures
+from .gabor import BORDERS, GaborOrientation
+from .normalization import IterativeNormalization, LocalMaxNormalization
+from .pyramid import DyadicPyramid, pyramid_sizes
+
+__all__ = ["FEATURES", "NORMTYPES", "IttiOutput", "Itti1998", "build_itti1998"]
+
+FEATURES = ("color", "intensity", "orientation")
+NORMTYPES = ("iterative", "localmax")
+
+
+class IttiOutput(NamedTuple):
+    """Saliency map (B, 1, h, w) and the weighted conspicuity maps by feature name, each (B, 1, h, w)."""
+
+    saliency: Tensor
+    conspicuity: Dict[str, Tensor]
+
+
+class Itti1998(nn.Module):
+    """SaliencyToolbox default bottom-up saliency (``defaultSaliencyParams`` + ``makeSaliencyMap``).
+
+    Args:
+        features: feature names in combination order, from ``color``, ``intensity``, ``orientation``.
+        weights: one weight per feature.
+        pyramid_type: ``"dyadic"`` (the only one implemented).
+        min_level, max_level: centre levels c = min_level .. max_level (3 .. 5).
+        min_delta, max_delta: surround offsets δ = min_delta .. max_delta (3 .. 4).
+        map_level: output level (5: 1/16 of the input per side).
+        normtype: ``"iterative"`` (toolbox default) or ``"localmax"``.
+        num_iter: iterations of the iterative normalisation (3).
+        gabor_period, gabor_sigma, gabor_elongation, gabor_size, gabor_phases: Gabor parameters.
+        orientations: Gabor angles in degrees.
+        ori_compute_mode: ``"efficient"``: orientation only on the levels the pairs use.
+        color_threshold: absolute threshold on max(r, g, b) below which colour is zeroed (0.1).
+        exclusion_mask: must be ``None`` (the toolbox default, no mask).
+        gabor_border: ``"toolbox"`` (recorded Octave row factors, ITTI.md §6.3) or ``"zero"``.
+
+    Shape:
+        - Input: (B, 3, H, W), float32/float64 in [0, 1] or uint8 (divided by 255, float32);
+          the shorter side must give ``max(map_level, min_level + min_delta)`` pyramid levels
+          (32 px for the defaults).
+        - Output: :class:`IttiOutput` with ``saliency`` (B, 1, h, w), h × w the size of the map
+          level (⌊H/16⌋ × ⌊W/16⌋ by default), and ``conspicuity[name]`` (B, 1, h, w).
+
+    Example:
+        >>> m = Itti1998()
+        >>> out = m(torch.rand(1, 3, 240, 320))
+        >>> out.saliency.shape, sorted(out.conspicuity)
+        (torch.Size([1, 1, 15, 20]), ['color', 'intensity', 'orientation'])
+    """
+
+    def __init__(
+        self,
+        features: Sequence[str] = FEATURES,
+        weights: Sequence[float] = (1.0, 1.0, 1.0),
+        pyramid_type: str = "dyadic",
+        min_level: int = 3,
+        max_level: int = 5,
+        min_delta: int = 3,
+        max_delta: int = 4,
+        map_level: int = 5,
+        normtype: str = "iterative",
+        num_iter: int = 3,
+        gabor_period: float = 7.0,
+        gabor_sigma: float = 2.3333,
+        gabor_elongation: float = 1.0,
+        gabor_size: int = 9,
+        gabor_phases: Sequence[float] = (0.0, 90.0),
+        orientations: Sequence[float] = (0.0, 45.0, 90.0, 135.0),
+        ori_compute_mode: str = "efficient",
+        color_threshold: float = 0.1,
+        exclusion_mask: Optional[Any] = None,
+        gabor_border: str = "toolbox",
+    ) -> None:
+        super().__init__()
+        features = [str(f) for f in features]
+        if len(features) == 0 or any(f not in FEATURES for f in features) or len(set(features)) != len(features):
+            raise ValueError(f"features: expected distinct names from {FEATURES}, got {features}")
+        if len(weights) != len(features):
+            raise ValueError(f"weights: expected one weight per feature ({len(features)}), got {list(weights)}")
+        if pyramid_type != "dyadic":
+            raise ValueError(f"pyramid_type: expected 'dyadic' (the only one implemented), got {pyramid_type!r}")
+        for name, v in (("min_level", min_level), ("max_level", max_level), ("min_delta", min_delta),
+                        ("max_delta", max_delta), ("map_level", map_level), ("gabor_size", gabor_size)):
+            if isinstance(v, bool) or int(v) != v or int(v) < 1:
+                raise ValueError(f"{name}: expected a positive integer, got {v!r}")
+        if max_level < min_level:
+            raise ValueError(f"max_level: expected >= min_level ({min_level}), got {max_level}")
+        if max_delta < min_delta:
+            raise ValueError(f"max_delta: expected >= min_delta ({min_delta}), got {max_delta}")
+        if normtype not in NORMTYPES:
+            raise ValueError(f"normtype: expected one of {NORMTYPES}, got {normtype!r}")
+        if ori_compute_mode != "efficient":
+            raise ValueError(f"ori_compute_mode: expected 'efficient', got {ori_compute_mode!r}")
+        if exclusion_mask is not None:
+            raise ValueError(f"exclusion_mask: expected None (no mask; masks are not implemented), got {exclusion_mask!r}")
+        if gabor_border not in BORDERS:
+            raise ValueError(f"gabor_border: expected one of {BORDERS}, got {gabor_border!r}")
+        if not 0.0 <= float(color_threshold) <= 1.0:
+            raise ValueError(f"color_threshold: expected a value in [0, 1], got {color_threshold!r}")
+
+        self.feature_names: List[str] = features
+        self.use_color = "color" in features
+        self.use_intensity = "intensity" in features
+        self.use_orientation = "orientation" in features
+        self.min_level = int(min_level)
+        self.max_level = int(max_level)
+        self.min_delta = int(min_delta)
+        self.max_delta = int(max_delta)
+        self.map_level = int(map_level)
+        self.top_level = self.max_level + self.max_delta
+        self.min_levels_needed = max(self.map_level, self.min_level + self.min_delta)
+        self.normtype = normtype
+
+        self.features = IttiFeatures(
+            color=self.use_color, intensity=self.use_intensity or self.use_orientation, color_threshold=color_threshold
+        )
+        self.n_pyr_cs = 2 * int(self.use_color) + int(self.use_intensity)  # pyramid channels used as sub-channels
+        self.i_channel = 2 * int(self.use_color)  # intensity channel of the pyramid
+        self.pyramid = DyadicPyramid()
+        self.gabor = GaborOrientation(
+            orientations, gabor_period, gabor_sigma, gabor_elongation, int(gabor_size), gabor_phases, gabor_border
+        )
+        self.center_surround = CenterSurround(
+            list(range(self.min_level, self.max_level + 1)), list(range(self.min_delta, self.max_delta + 1))
+        )
+        self.iterative = IterativeNormalization(num_iter=int(num_iter))
+        self.localmax = LocalMaxNormalization()
+
+        # Sub-channel layout: [RG, BY] (colour), [I] (intensity), [O_θ ...] (orientation).
+        sub_of: Dict[str, List[int]] = {}
+        k = 0
+        if self.use_color:
+            sub_of["color"] = [0, 1]
+            k = 2
+        if self.use_intensity:
+            sub_of["intensity"] = [k]
+            k += 1
+        if self.use_orientation:
+            sub_of["orientation"] = list(range(k, k + len(orientations)))
+            k += len(orientations)
+        n_sub = k
+        n_feat = len(features)
+        group = torch.zeros(n_feat, n_sub, dtype=torch.float64)
+        multi: List[int] = []
+        scale = []
+        for f, name in enumerate(features):
+            group[f, sub_of[name]] = 1.0
+            if len(sub_of[name]) > 1:
+                multi.append(f)
+            scale.append((float(weights[f]), float(len(sub_of[name])), float(n_feat)))
+        self.n_sub = n_sub
+        self.register_buffer("group", group, persistent=False)
+        self.register_buffer("multi_index", torch.tensor(multi, dtype=torch.int64), persistent=False)
+        sc = torch.tensor(scale, dtype=torch.float64)  # (n_feat, 3): weight, P_f, n_F
+        self.register_buffer("feature_scale", sc, persistent=False)
+
+    # ------------------------------------------------------------------ checks
+    def _check(self, x: Tensor) -> Tuple[Tensor, int]:
+        if x.dim() != 4:
+            raise ValueError("x: expected a tensor of shape (B, 3, H, W), got shape " + str(list(x.shape)))
+        if x.shape[1] != 3:
+            raise ValueError("x: expected 3 (RGB) channels in dim 1, got " + str(x.shape[1]) + " (shape " + str(list(x.shape)) + ")")
+        if x.shape[0] < 1:
+            raise ValueError("x: expected a batch of at least one image, got shape " + str(list(x.shape)))
+        if x.dtype == torch.uint8:
+            x = x.to(torch.float32) / 255.0
+        elif x.dtype != torch.float32 and x.dtype != torch.float64:
+            raise TypeError("x: expected dtype float32, float64 or uint8, got " + str(x.dtype))
+        else:
+            if not bool(torch.isfinite(x).all()):
+                raise ValueError("x: expected finite values, got NaN or inf")
+            if bool((x < 0.0).any()) or bool((x > 1.0).any()):
+                raise ValueError(
+                    "x: expected values in [0, 1], got range [" + str(float(x.min())) + ", " + str(float(x.max())) + "]"
+                )
+        h, w = x.shape[2], x.shape[3]
+        n_levels = len(pyramid_sizes(h, w))
+        if n_levels < self.min_levels_needed:
+            raise ValueError(
+                "x: expected an image giving at least " + str(self.min_levels_needed)
+                + " pyramid levels (shorter side >= " + str(2 ** (self.min_levels_needed - 1))
+                + " px), got " + str(h) + "x" + str(w) + " giving " + str(n_levels)
+            )
+        return x, n_levels
+
+    # ---------------------------------------------------------------- pipeline
+    def _normalize(self, x: Tensor, lo: float, hi: float) -> Tensor:
+        if self.normtype == "localmax":
+            return self.localmax(x, lo, hi)
+        return self.iterative(x, lo, hi)
+
+    def _run(self, x: Tensor, keep: bool) -> Tuple[Tensor, Tensor, Dict[str, Tensor]]:
+        x, n_levels = self._check(x)
+        stages: Dict[str, Tensor] = {}
+        top = min(self.top_level, n_levels)
+        sizes = pyramid_sizes(x.shape[2], x.shape[3])
+        out_h, out_w = sizes[self.map_level - 1]
+
+        feats = self.features(x)
+        pyr = self.pyramid(feats, top)
+        levels: List[Tensor] = []
+        for lev in range(self.min_level, top + 1):
+            parts: List[Tensor] = []
+            if self.n_pyr_cs > 0:
+                parts.append(pyr[lev - 1][:, 0 : self.n_pyr_cs])
+            if self.use_orientation:
+                o = self.gabor(pyr[lev - 1][:, self.i_channel : self.i_channel + 1])
+                parts.append(o)
+            levels.append(torch.cat(parts, dim=1))
+        if keep:
+            for i, p in enumerate(pyr):
+                stages["pyr_L" + str(i + 1)] = p
+            for i, p in enumerate(levels):
+                stages["sub_L" + str(self.min_level + i)] = p
+
+        fmraw = self.center_surround(levels, self.min_level, n_levels, out_h, out_w)  # (B, S, P, h, w)
+        b, s, n_pairs = fmraw.shape[0], fmraw.shape[1], fmraw.shape[2]
+        fm = self._normalize(fmraw.reshape(b, s * n_pairs, out_h, out_w), 0.0, 10.0).reshape(b, s, n_pairs, out_h, out_w)
+        acc = fm[:, :, 0]
+        for p in range(1, n_pairs):
+            acc = acc + fm[:, :, p]
+        comb = self._normalize(acc, 0.0, 0.0)  # (B, S, h, w)
+
+        group = self.group.to(dtype=comb.dtype, device=comb.device)
+        raw = torch.einsum("fs,bshw->bfhw", group, comb)
+        if self.multi_index.numel() > 0:
+            idx = self.multi_index.to(device=comb.device)
+            raw = raw.index_copy(1, idx, self._normalize(raw.index_select(1, idx), 0.0, 0.0))
+        sc = self.feature_scale.to(dtype=comb.dtype, device=comb.device)
+        cm = raw * sc[:, 0].view(1, -1, 1, 1) / sc[:, 1].view(1, -1, 1, 1) / sc[:, 2].view(1, -1, 1, 1)
+        pre = cm[:, 0:1]
+        for f in range(1, cm.shape[1]):
+            pre = pre + cm[:, f : f + 1]
+        sal = self._normalize(pre, 0.0, 2.0)
+        if keep:
+            stages["fmraw"] = fmraw
+            stages["fm"] = fm
+            stages["comb"] = comb
+            stages["salmap_pre"] = pre
+        return sal, cm, stages
+
+    def forward(self, x: Tensor) -> IttiOutput:
+        sal, cm, _ = self._run(x, False)
+        cons: Dict[str, Tensor] = {}
+        for f, name in enumerate(self.feature_names):
+            cons[name] = cm[:, f : f + 1]
+        return IttiOutput(sal, cons)
+
+    @torch.jit.export
+    def stages(self, x: Tensor) -> Dict[str, Tensor]:
+        """Intermediate maps for inspection: ``pyr_L<l>`` (feature pyramid, channels [RG, BY, I]),
+        ``sub_L<l>`` (sub-channel levels), ``fmraw`` / ``fm`` (B, S, P, h, w), ``comb`` (B, S, h, w),
+        ``salmap_pre`` (B, 1, h, w), ``conspicuity`` (B, n_F, h, w) and ``saliency``."""
+        sal, cm, st = self._run(x, True)
+        st["conspicuity"] = cm
+        st["saliency"] = sal
+        return st
+
+
+_SIGNATURE_KEYS = (
+    "features", "weights", "pyramid_type", "min_level", "max_level", "min_delta", "max_delta", "map_level",
+    "normtype", "num_iter", "gabor_period", "gabor_sigma", "gabor_elongation", "gabor_size", "gabor_phases",
+    "orientations", "ori_compute_mode", "color_threshold", "exclusion_mask", "gabor_border",
+)
+
+
+def build_itti1998(**cfg: Any) -> Itti1998:
+    """Build :class:`Itti1998` from a config mapping (configs/itti1998.yaml); unknown keys raise ValueError."""
+    unknown = [k for k in cfg if k not in _SIGNATURE_KEYS]
+    if unknown:
+        raise ValueError(f"itti1998 config: unknown key(s) {unknown}; expected keys from {list(_SIGNATURE_KEYS)}")
+    return Itti1998(**cfg)

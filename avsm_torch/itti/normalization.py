@@ -1,0 +1,164 @@
+"""The toolbox's map normalisations N (ITTI.md §8.1, §8.2, §8.5).
+
+* :func:`range_rescale` — R(M; [lo, hi]): min-max stretch to [lo, hi]; unchanged for [0, 0];
+  a constant map becomes (lo + hi)/2.
+* :class:`IterativeNormalization` — the default operator (Itti & Koch 2000): R([M]₊), then
+  ``num_iter`` times M ← [M + G_e(M) − G_i(M) − 0.02·max M]₊ with energy-preserving separable
+  Gaussian excitation / inhibition whose widths are fractions of the map's longer side.
+* :class:`LocalMaxNormalization` — the non-default ``'LocalMax'`` operator.
+
+Every map of a (B, C, h, w) batch is normalised on its own; all maps of a batch share a size.
+"""
+from __future__ import annotations
+
+import math
+from typing import Dict, List, Tuple
+
+import torch
+from torch import Tensor, nn
+
+from .filtering import axis_filter_matrix
+
+__all__ = ["range_rescale", "gaussian_taps", "IterativeNormalization", "LocalMaxNormalization"]
+
+
+def range_rescale(x: Tensor, lo: float, hi: float) -> Tensor:
+    """R(M; [lo, hi]) per map over the last two dims (ITTI.md §8.1)."""
+    if lo == 0.0 and hi == 0.0:
+        return x
+    mn = x.amin(dim=(-2, -1), keepdim=True)
+    mx = x.amax(dim=(-2, -1), keepdim=True)
+    flat = mx == mn
+    den = torch.where(flat, torch.ones_like(mx), mx - mn)
+    out = (x - mn) / den * (hi - lo) + lo
+    return torch.where(flat, torch.full_like(x, (lo + hi) / 2.0), out)
+
+
+def gaussian_taps(peak: float, sigma: float, max_hw: int) -> List[float]:
+    """Taps ``peak·exp(−t²/(2σ²))`` for t = −hw .. hw, hw = ⌊σ·√(−2 ln 0.01)⌋ capped at ``max_hw`` > 0."""
+    hw = int(math.floor(sigma * math.sqrt(-2.0 * math.log(0.01))))
+    if max_hw > 0 and hw > max_hw:
+        hw = max_hw
+    taps: List[float] = []
+    for t in range(-hw, hw + 1):
+        taps.append(peak * math.exp(-float(t * t) / (2.0 * sigma * sigma)))
+    return taps
+
+
+class IterativeNormalization(nn.Module):
+    """Iterative DoG normalisation N(M; [lo, hi]) (ITTI.md §8.2).
+
+    Args:
+        num_iter: number of iterations (toolbox default 3).
+        c_ex, c_inh: excitation / inhibition peak gains (0.5, 1.5).
+        sigma_ex, sigma_inh: excitation / inhibition σ as fractions of the longer map side (0.02, 0.25).
+        global_inh: global inhibition, a fraction of the current maximum (0.02).
+
+    Shape:
+        - Input: (B, C, h, w), plus the range ``lo``, ``hi`` of the first rescale
+        - Output: (B, C, h, w)
+    """
+
+    __annotations__ = {"_cache": Dict[str, Tensor]}
+
+    def __init__(
+        self,
+        num_iter: int = 3,
+        c_ex: float = 0.5,
+        c_inh: float = 1.5,
+        sigma_ex: float = 0.02,
+        sigma_inh: float = 0.25,
+        global_inh: float = 0.02,
+    ) -> None:
+        super().__init__()
+        if int(num_iter) != num_iter or num_iter < 0:
+            raise ValueError(f"num_iter: expected a non-negative integer, got {num_iter!r}")
+        self.num_iter = int(num_iter)
+        self.c_ex = float(c_ex)
+        self.c_inh = float(c_inh)
+        self.sigma_ex = float(sigma_ex)
+        self.sigma_inh = float(sigma_inh)
+        self.global_inh = float(global_inh)
+        self._cache = torch.jit.annotate(Dict[str, Tensor], {})
+
+    @torch.jit.export
+    def kernels(self, h: int, w: int) -> Tuple[List[float], List[float]]:
+        """1-D excitation and inhibition taps for an h × w map."""
+        z = float(max(h, w))
+        q = max(0, min(h, w) // 2 - 1)
+        s_e = self.sigma_ex * z
+        s_i = self.sigma_inh * z
+        ex = gaussian_taps(self.c_ex / (s_e * math.sqrt(2.0 * math.pi)), s_e, q)
+        inh = gaussian_taps(self.c_inh / (s_i * math.sqrt(2.0 * math.pi)), s_i, q)
+        return ex, inh
+
+    def _operators(self, h: int, w: int, x: Tensor) -> Tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Row matrices (2, h, h), row factors (2, h, 1), column matrices^T (2, w, w), column factors (2, 1, w)."""
+        key = str(h) + "_" + str(w) + str(x.dtype) + str(x.device)
+        if key + "a" not in self._cache:
+            ex, inh = self.kernels(h, w)
+            ae_h, fe_h = axis_filter_matrix(h, ex)
+            ai_h, fi_h = axis_filter_matrix(h, inh)
+            ae_w, fe_w = axis_filter_matrix(w, ex)
+            ai_w, fi_w = axis_filter_matrix(w, inh)
+            self._cache[key + "a"] = torch.stack([ae_h, ai_h]).to(dtype=x.dtype, device=x.device)
+            self._cache[key + "b"] = torch.stack([fe_h, fi_h]).view(2, h, 1).to(dtype=x.dtype, device=x.device)
+            self._cache[key + "c"] = torch.stack([ae_w.t(), ai_w.t()]).to(dtype=x.dtype, device=x.device)
+            self._cache[key + "d"] = torch.stack([fe_w, fi_w]).view(2, 1, w).to(dtype=x.dtype, device=x.device)
+        return self._cache[key + "a"], self._cache[key + "b"], self._cache[key + "c"], self._cache[key + "d"]
+
+    def forward(self, x: Tensor, lo: float, hi: float) -> Tensor:
+        b, c, h, w = x.shape[0], x.shape[1], x.shape[2], x.shape[3]
+        m = range_rescale(x.clamp(min=0.0), lo, hi)
+        if self.num_iter == 0:
+            return m
+        a_h, f_h, a_wt, f_w = self._operators(h, w, x)
+        m = m.reshape(b * c, 1, h, w)
+        for _ in range(self.num_iter):
+            ej = torch.matmul(torch.matmul(a_h, m), a_wt) * f_h * f_w  # (N, 2, h, w): excitation, inhibition
+            g = self.global_inh * m.amax(dim=(-2, -1), keepdim=True)
+            m = (m + ej[:, 0:1] - ej[:, 1:2] - g).clamp(min=0.0)
+        return m.reshape(b, c, h, w)
+
+
+class LocalMaxNormalization(nn.Module):
+    """The toolbox's non-default ``'LocalMax'`` normalisation N_L(M; [lo, hi]) (ITTI.md §8.5).
+
+    Like the toolbox, it stops with an error when a map has no local maximum at or above the
+    threshold (e.g. the all-zero colour maps of a grey image given as RGB).
+
+    Shape:
+        - Input: (B, C, h, w), plus ``lo``, ``hi``
+        - Output: (B, C, h, w)
+    """
+
+    def forward(self, x: Tensor, lo: float, hi: float) -> Tensor:
+        m = range_rescale(x.clamp(min=0.0), lo, hi)
+        h, w = m.shape[-2], m.shape[-1]
+        if lo == 0.0 and hi == 0.0:
+            thr = torch.ones_like(m[..., :1, :1])
+            top = m.amax(dim=(-2, -1), keepdim=True)
+        else:
+            thr = torch.full_like(m[..., :1, :1], lo + (hi - lo) / 10.0)
+            top = torch.full_like(m[..., :1, :1], hi)
+        is_max = torch.zeros_like(m, dtype=torch.bool)
+        if h >= 3 and w >= 3:
+            cen = m[..., 1 : h - 1, 1 : w - 1]
+            peak = (
+                (cen >= m[..., 0 : h - 2, 1 : w - 1])
+                & (cen >= m[..., 2:h, 1 : w - 1])
+                & (cen >= m[..., 1 : h - 1, 0 : w - 2])
+                & (cen >= m[..., 1 : h - 1, 2:w])
+                & (cen >= thr)
+            )
+            is_max[..., 1 : h - 1, 1 : w - 1] = peak
+        n = is_max.sum(dim=(-2, -1), keepdim=True)
+        if bool((n == 0).any()):
+            raise RuntimeError(
+                "LocalMax normalisation: a map has no local maximum at or above its threshold "
+                "(the SaliencyToolbox stops here too: 'Could not find any local maxima')"
+            )
+        nf = n.to(m.dtype)
+        mean = (m * is_max.to(m.dtype)).sum(dim=(-2, -1), keepdim=True) / nf
+        gain = torch.where(n > 1, (top - mean) * (top - mean), top * top)
+        return m * gain
