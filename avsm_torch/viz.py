@@ -249,7 +249,7 @@ def overlay(
 
 def _label(tile: np.ndarray, text: str) -> None:
     """Write ``text`` in the top-left corner of ``tile`` (in place), white on a dark box."""
-    scale = max(0.35, tile.shape[0] / 400.0)
+    scale = max(0.4, tile.shape[0] / 320.0)
     thick = max(1, int(round(scale * 1.5)))
     (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, thick)
     pad = max(2, th // 3)
