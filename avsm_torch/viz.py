@@ -95,7 +95,9 @@ def _upsample(m: np.ndarray, size: Optional[Tuple[int, int]]) -> np.ndarray:
 
     from .resize import resize_to  # the project's MATLAB-exact resampling
 
-    return resize_to(torch.from_numpy(m), (int(size[0]), int(size[1]))).numpy()
+    # float32 is ample for display and contours, and about twice as fast as float64
+    x = torch.from_numpy(np.ascontiguousarray(m, dtype=np.float32))
+    return resize_to(x, (int(size[0]), int(size[1]))).numpy().astype(np.float64)
 
 
 def _range(m: np.ndarray, vmin: Optional[float], vmax: Optional[float]) -> Tuple[float, float]:
