@@ -288,3 +288,22 @@ def test_read_frame_rgb_errors(tmp_path):
     p.write_bytes(b"not an image at all")
     with pytest.raises(ValueError, match="path: could not read"):
         read_frame_rgb(p)
+
+
+def test_constant_memory(clip30_long):
+    # 300 frames of 30 KB each: holding them would take 9 MB; streaming keeps a few frames.
+    import tracemalloc
+
+    r = VideoReader(clip30_long, rate=30.0)
+    tracemalloc.start()
+    try:
+        n = 0
+        for k, t, f in r:
+            n += 1
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    frame_bytes = H * W * 3
+    assert n == 300
+    print(f"VideoReader over 300 frames: traced peak {peak / 1024:.0f} KiB ({peak / frame_bytes:.1f} frames)")
+    assert peak < 20 * frame_bytes
