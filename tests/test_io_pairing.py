@@ -11,7 +11,6 @@ import pytest
 import torch
 
 from avsm_torch.io import AudioHopper, VideoReader, hop_bounds, read_container_audio
-from avsm_torch.io.pairing import _exact_bounds
 from test_io_video import H, W, coded_frame, decode_index, write_coded_video
 
 
@@ -30,18 +29,22 @@ def test_hop_bounds_exact_and_contiguous(fs, rate):
     assert set(lengths) <= {math.floor(fs / rate), math.ceil(fs / rate)}
     # no drift: after K frames exactly round(K fs / rate) samples are consumed
     assert b[-1, 1] == truth_bounds(len(k) - 1, fs, rate)[1]
-    # non-tie cases agree with round() whatever the tie rule (the shared definition may differ there)
     for i in (1, 2, 3, 17, 999, 4999):
-        x = fractions.Fraction(i * fs, rate)
-        if x.denominator != 2:
-            assert hop_bounds(i, fs, rate)[0] == round(x)
+        assert hop_bounds(i, fs, rate) == truth_bounds(i, fs, rate)
 
 
-def test_exact_bounds_round_half_up_on_ties():
+def test_hop_bounds_round_half_up_on_ties():
     # 44100 / 8 = 5512.5 per hop: every odd frame boundary is a tie
     for k in range(10):
-        assert _exact_bounds(k, 44100, 8) == truth_bounds(k, 44100, 8)
-    assert _exact_bounds(1, 44100, 8) == (5513, 11025)
+        assert hop_bounds(k, 44100, 8) == truth_bounds(k, 44100, 8)
+    assert hop_bounds(1, 44100, 8) == (5513, 11025)
+
+
+def test_hop_bounds_is_the_shared_definition():
+    from avsm_torch.audio.ambix import frame_bounds
+
+    for fs, rate in ((48000, 29.97002997002997), (44100, 10.0), (48000, 7)):
+        assert [hop_bounds(k, fs, rate) for k in range(50)] == [tuple(frame_bounds(k, fs, rate)) for k in range(50)]
 
 
 @pytest.mark.parametrize("fs", [44100, 48000])
@@ -157,6 +160,16 @@ def test_start_offset_and_audio_defined_length():
     assert h.bounds(0) == (20000, 20800)
     assert len(h) == 75  # 7.5 s of audio left after start
     assert torch.equal(h.hop(3), sig[:, 22400:23200])
+
+
+@pytest.mark.parametrize("n_samples", [1, 4799, 4800, 4801, 6857 * 3 + 1, 48000])
+def test_audio_defined_length_counts_hops_that_start_inside(n_samples):
+    for fs, rate in ((48000, 10.0), (48000, 7.0)):
+        h = AudioHopper(torch.ones(1, n_samples), fs, rate)
+        want = sum(1 for k in range(n_samples + 1) if truth_bounds(k, fs, int(rate))[0] < n_samples)
+        assert len(h) == want
+        last = h.hop(len(h) - 1)
+        assert last[0, 0] == 1.0  # the last hop holds at least one real sample
 
 
 def test_bad_input():

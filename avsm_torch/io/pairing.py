@@ -31,6 +31,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from ..audio.ambix import frame_bounds
+
 __all__ = ["hop_bounds", "AudioHopper", "read_container_audio"]
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -40,17 +42,13 @@ def _round_half_up(x: Fraction) -> int:
     return math.floor(x + Fraction(1, 2))
 
 
-def _exact_bounds(k: int, fs: float, rate: float) -> Tuple[int, int]:
-    step = Fraction(fs) / Fraction(rate)
-    return _round_half_up(k * step), _round_half_up((k + 1) * step)
-
-
 def hop_bounds(k: int, fs: float, rate: float) -> Tuple[int, int]:
     """Sample bounds ``[a, b)`` of the audio hop of analysis frame ``k``.
 
-    ``a = round(k·fs/rate)``, ``b = round((k+1)·fs/rate)``. Uses
-    ``avsm_torch.audio.ambix.frame_bounds`` when that module provides it, so the whole
-    project shares one definition; otherwise the same formula in exact arithmetic.
+    ``a = round(k·fs/rate)``, ``b = round((k+1)·fs/rate)``, halves rounded up, in exact
+    rational arithmetic: the project's one definition,
+    :func:`avsm_torch.audio.ambix.frame_bounds` (a float rate such as 29.97002997 is read as
+    30000/1001 there).
 
     Args:
         k: analysis frame index, >= 0.
@@ -60,28 +58,8 @@ def hop_bounds(k: int, fs: float, rate: float) -> Tuple[int, int]:
     Returns:
         ``(a, b)`` sample indices (ints), ``b > a`` whenever ``fs >= rate``.
     """
-    fb = _shared_frame_bounds()
-    if fb is None:
-        return _exact_bounds(int(k), fs, rate)
-    a, b = fb(int(k), fs, rate)
+    a, b = frame_bounds(int(k), fs, rate)
     return int(a), int(b)
-
-
-_UNRESOLVED = object()
-_FRAME_BOUNDS = _UNRESOLVED
-
-
-def _shared_frame_bounds():
-    """``avsm_torch.audio.ambix.frame_bounds`` if it exists (looked up once), else None."""
-    global _FRAME_BOUNDS
-    if _FRAME_BOUNDS is _UNRESOLVED:
-        try:
-            from ..audio.ambix import frame_bounds  # the audio team's shared definition
-        except ImportError:
-            _FRAME_BOUNDS = None
-        else:
-            _FRAME_BOUNDS = frame_bounds
-    return _FRAME_BOUNDS
 
 
 def _check_positive(name: str, value: float) -> float:
@@ -104,7 +82,8 @@ class AudioHopper:
             0 s, aligned with the video's first frame); default 0.
         n_frames: number of analysis frames of the video (``VideoReader.n_frames``). When
             given, the length policy of the module docstring applies. When None, the audio
-            alone sets the length (``ceil((T - o)·rate/fs)`` hops, the last one padded).
+            alone sets the length: the hops whose first sample lies inside the signal, the
+            last one padded with zeros.
         end: the video's end in seconds (``VideoReader.end``), used to measure how much audio
             is missing or left over; default ``start + n_frames / rate``.
         tolerance: length difference in seconds that passes without a warning (default
@@ -158,8 +137,16 @@ class AudioHopper:
         if n_frames is None:
             if end is not None:
                 raise ValueError("end: only meaningful together with n_frames")
+            # the frames whose first sample, round(k·fs/rate), lies inside the signal
             avail = max(0, total - self.offset)
-            n = 0 if avail == 0 else int(math.ceil(Fraction(avail) * Fraction(self.rate) / Fraction(self.fs)))
+            n = 0
+            if avail > 0:
+                hop = Fraction(self.fs) / Fraction(self.rate)
+                n = int(math.ceil((avail - Fraction(1, 2)) / hop))
+                while n > 0 and hop_bounds(n - 1, self.fs, self.rate)[0] >= avail:
+                    n -= 1  # guard against a rate the shared definition reads differently
+                while hop_bounds(n, self.fs, self.rate)[0] < avail:
+                    n += 1
             self._n = n
             self.missing_s = 0.0
             self.ignored_s = 0.0
