@@ -1,3 +1,44 @@
-"""avsm_torch: proto-object based audio-visual saliency as fixed-weight PyTorch modules."""
+"""avsm_torch: proto-object based audio-visual saliency as fixed-weight PyTorch modules.
+
+Example:
+    >>> import torch, avsm_torch
+    >>> m = avsm_torch.create_model("russell2014")
+    >>> out = m(torch.rand(1, 3, 120, 160))
+    >>> out.saliency.shape
+    torch.Size([1, 1, 13, 16])
+"""
+from .border_ownership import BorderOwnership
+from .centre_surround import CentreSurround
+from .edges import EdgeEnergy
+from .features import FeatureExtractor
+from .grouping import Grouping
+from .merge import AcrossScaleMerge
+from .models import Russell2014, SaliencyOutput, create_model, get_config, list_models, register_model
+from .normalization import CSNorm, IttiNorm, Rescale
+from .proto_object import ProtoObjectCore, SubChannelLayout
+from .pyramid import ImagePyramid
+from .resize import MatlabResize
 
 __version__ = "0.1.0"
+
+__all__ = [
+    "AcrossScaleMerge",
+    "BorderOwnership",
+    "CSNorm",
+    "CentreSurround",
+    "EdgeEnergy",
+    "FeatureExtractor",
+    "Grouping",
+    "ImagePyramid",
+    "IttiNorm",
+    "MatlabResize",
+    "ProtoObjectCore",
+    "Rescale",
+    "Russell2014",
+    "SaliencyOutput",
+    "SubChannelLayout",
+    "create_model",
+    "get_config",
+    "list_models",
+    "register_model",
+]

@@ -1,0 +1,126 @@
+"""Border ownership: von Mises side activity, cross-scale accumulation and BO responses.
+
+ALGORITHM.md §6. The light and dark CS maps are correlated (zero padding) with the side kernels
+K⁺_o and K⁻_o; the side activity is summed across scales with weight base^(l-1) on the absolute
+level l and nearest-neighbour resampling; each of the four BO terms is rectified separately.
+
+With the default w_opp = 1 the four side products only ever appear as t₁ = L⋆K⁺ − D⋆K⁻ and
+t₂ = D⋆K⁺ − L⋆K⁻ (and their negatives), and
+    t₁ = ½[(L − D)⋆(K⁺ + K⁻) + (L + D)⋆(K⁺ − K⁻)],  t₂ = ½[(L + D)⋆(K⁺ − K⁻) − (L − D)⋆(K⁺ + K⁻)],
+so two correlations per orientation replace four. Any other w_opp uses the four products.
+"""
+from __future__ import annotations
+
+import math
+from typing import List, Sequence, Tuple
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from .filters import border_ownership_kernels
+from .resize import MatlabResize
+
+__all__ = ["BorderOwnership"]
+
+
+class BorderOwnership(nn.Module):
+    """BO responses B⁺_o, B⁻_o at every level from the CS pyramids and edge energies.
+
+    Args:
+        orientations_deg: edge orientations (0, 45, 90, 135).
+        r0: zero-crossing radius R0 of the DoG (2); ring radius of the von Mises kernels.
+        kappa: von Mises concentration (R0).
+        halfsize_factor: kernel half-size = factor · R0 (3 → 13×13).
+        scale_weight_base: cross-scale weight base (0.5).
+        alpha: BO gain α_bo (1).
+        w_opp: opposite-polarity inhibition w_opp (1).
+
+    Shape:
+        - light, dark: lists over levels of (B, S, H_l, W_l)
+        - edges: list over levels of (B, S, n_orient, H_l, W_l)
+        - Output: (B⁺ list, B⁻ list), each level (B, S, n_orient, H_l, W_l)
+    """
+
+    def __init__(
+        self,
+        orientations_deg: Sequence[float] = (0.0, 45.0, 90.0, 135.0),
+        r0: float = 2.0,
+        kappa: float = 2.0,
+        halfsize_factor: float = 3.0,
+        scale_weight_base: float = 0.5,
+        alpha: float = 1.0,
+        w_opp: float = 1.0,
+    ) -> None:
+        super().__init__()
+        half = int(round(halfsize_factor * r0))
+        kp, km = border_ownership_kernels(tuple(math.radians(t) for t in orientations_deg), r0, kappa, half)
+        kp_t = torch.from_numpy(kp)[:, None]
+        km_t = torch.from_numpy(km)[:, None]
+        self.fast = float(w_opp) == 1.0
+        if self.fast:
+            w_l = torch.cat([kp_t + km_t, kp_t - km_t], 0)  # applied to (L - D) and (L + D)
+        else:
+            w_l = torch.cat([kp_t, km_t], 0)  # applied to L and to D
+        self.register_buffer("weight", w_l.clone(), persistent=False)
+        self.n_orient = kp.shape[0]
+        self.pad = half
+        self.base = float(scale_weight_base)
+        self.alpha = float(alpha)
+        self.w_opp = float(w_opp)
+        self.resize = MatlabResize()
+
+    def side_activity(self, light: Tensor, dark: Tensor) -> Tensor:
+        """Side products of one level, (B, S, P, H, W): P = 2·n_orient (fast) or 4·n_orient."""
+        b, s, h, w = light.shape[0], light.shape[1], light.shape[2], light.shape[3]
+        n = self.n_orient
+        wt = self.weight.to(light.dtype)
+        if self.fast:
+            a = F.conv2d((light - dark).reshape(b * s, 1, h, w), wt[:n], padding=self.pad)
+            c = F.conv2d((light + dark).reshape(b * s, 1, h, w), wt[n:], padding=self.pad)
+            return torch.cat([a, c], 1).reshape(b, s, 2 * n, h, w)
+        lp = F.conv2d(light.reshape(b * s, 1, h, w), wt, padding=self.pad)
+        dp = F.conv2d(dark.reshape(b * s, 1, h, w), wt, padding=self.pad)
+        return torch.cat([lp, dp], 1).reshape(b, s, 4 * n, h, w)
+
+    def accumulate(self, side: List[Tensor]) -> List[Tensor]:
+        """Ṽ^k = Σ_{l>=k} base^(l-1) · Z_nn(V^l; size_k) for every target level k."""
+        out: List[Tensor] = []
+        levels = len(side)
+        for k in range(levels):
+            hk, wk = side[k].shape[-2], side[k].shape[-1]
+            acc = side[k] * (self.base ** k)
+            for l in range(k + 1, levels):
+                acc = acc + self.resize.to_size(side[l], hk, wk, "nearest") * (self.base ** l)
+            out.append(acc)
+        return out
+
+    def responses(self, acc: Tensor, edge: Tensor) -> Tuple[Tensor, Tensor]:
+        """B⁺ and B⁻ of one level from accumulated side products and edge energy C."""
+        n = self.n_orient
+        a = self.alpha
+        if self.fast:
+            sa = acc[:, :, :n]
+            sb = acc[:, :, n:]
+            t1 = 0.5 * (sa + sb)  # L⋆K⁺ − D⋆K⁻
+            t2 = 0.5 * (sb - sa)  # D⋆K⁺ − L⋆K⁻
+            bp = torch.relu(edge * (1.0 + a * t1)) + torch.relu(edge * (1.0 + a * t2))
+            bm = torch.relu(edge * (1.0 - a * t2)) + torch.relu(edge * (1.0 - a * t1))
+            return bp, bm
+        w = self.w_opp
+        lp, lm = acc[:, :, :n], acc[:, :, n : 2 * n]
+        dp, dm = acc[:, :, 2 * n : 3 * n], acc[:, :, 3 * n :]
+        bp = torch.relu(edge * (1.0 + a * (lp - w * dm))) + torch.relu(edge * (1.0 + a * (dp - w * lm)))
+        bm = torch.relu(edge * (1.0 + a * (lm - w * dp))) + torch.relu(edge * (1.0 + a * (dm - w * lp)))
+        return bp, bm
+
+    def forward(self, light: List[Tensor], dark: List[Tensor], edges: List[Tensor]) -> Tuple[List[Tensor], List[Tensor]]:
+        side = [self.side_activity(light[i], dark[i]) for i in range(len(light))]
+        acc = self.accumulate(side)
+        bps: List[Tensor] = []
+        bms: List[Tensor] = []
+        for i in range(len(acc)):
+            bp, bm = self.responses(acc[i], edges[i])
+            bps.append(bp)
+            bms.append(bm)
+        return bps, bms

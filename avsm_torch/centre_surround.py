@@ -1,0 +1,76 @@
+"""Centre-surround bank: DoG for non-orientation sub-channels, even Gabors for orientation ones.
+
+ALGORITHM.md §3 and §4.3. One correlation per kernel family and level serves every sub-channel:
+maps are folded into the batch dimension and all kernels of a family are output channels.
+"""
+from __future__ import annotations
+
+import math
+from typing import List, Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from .filters import dog_kernel, gabor_kernel, pad_kernels
+
+__all__ = ["CentreSurround"]
+
+
+class CentreSurround(nn.Module):
+    """Signed centre-surround responses S^l of one pyramid level (replicate padding).
+
+    Args:
+        dog_maps: indices (into the input's channel axis) of the maps that are DoG sub-channels.
+        ori_map: index of the map that feeds the orientation sub-channels (-1: none).
+        orientations_deg: orientation-channel Gabor angles, in sub-channel order.
+        zero_cross_radius, surround_ratio, halfsize_factor: DoG parameters (§3.1-§3.2).
+        ori_lambda, ori_sigma_factor, ori_gamma, nstds: orientation Gabor parameters (§4.3).
+
+    Shape:
+        - Input: (B, U, H, W) maps of one level.
+        - Output: (B, len(dog_maps) + n_orient, H, W): DoG sub-channels first, then orientations.
+    """
+
+    def __init__(
+        self,
+        dog_maps: Sequence[int],
+        ori_map: int = -1,
+        orientations_deg: Sequence[float] = (0.0, 45.0, 90.0, 135.0),
+        zero_cross_radius: float = 2.0,
+        surround_ratio: float = 3.0,
+        halfsize_factor: float = 3.0,
+        ori_lambda: float = 8.0,
+        ori_sigma_factor: float = 0.4,
+        ori_gamma: float = 0.8,
+        nstds: float = 2.0,
+    ) -> None:
+        super().__init__()
+        dog = dog_kernel(zero_cross_radius, surround_ratio, halfsize_factor)
+        self.register_buffer("dog", torch.from_numpy(dog)[None, None].clone(), persistent=False)
+        self.register_buffer("dog_index", torch.tensor(list(dog_maps), dtype=torch.long), persistent=False)
+        self.n_dog = len(dog_maps)
+        self.dog_pad = dog.shape[0] // 2
+        self.ori_map = int(ori_map)
+        gabors = [
+            gabor_kernel(math.radians(a), ori_lambda, ori_sigma_factor * ori_lambda, ori_gamma, "even", nstds)
+            for a in orientations_deg
+        ]
+        bank = pad_kernels(gabors)
+        self.register_buffer("ori", torch.from_numpy(bank)[:, None].clone(), persistent=False)
+        self.n_ori = len(gabors) if ori_map >= 0 else 0
+        self.ori_pad_h = bank.shape[1] // 2
+        self.ori_pad_w = bank.shape[2] // 2
+
+    def forward(self, p: Tensor) -> Tensor:
+        b, h, w = p.shape[0], p.shape[2], p.shape[3]
+        parts: List[Tensor] = []
+        if self.n_dog > 0:
+            x = p.index_select(1, self.dog_index).reshape(b * self.n_dog, 1, h, w)
+            x = F.pad(x, [self.dog_pad, self.dog_pad, self.dog_pad, self.dog_pad], mode="replicate")
+            parts.append(F.conv2d(x, self.dog.to(p.dtype)).reshape(b, self.n_dog, h, w))
+        if self.n_ori > 0:
+            x = p[:, self.ori_map : self.ori_map + 1]
+            x = F.pad(x, [self.ori_pad_w, self.ori_pad_w, self.ori_pad_h, self.ori_pad_h], mode="replicate")
+            parts.append(F.conv2d(x, self.ori.to(p.dtype)))
+        return torch.cat(parts, dim=1)

@@ -1,0 +1,62 @@
+"""The model zoo: ``register_model``, ``create_model`` and ``list_models`` (timm-style)."""
+from __future__ import annotations
+
+import fnmatch
+from typing import Any, Callable, Dict, List
+
+import torch
+from torch import nn
+
+from .config import load_config, merge_overrides
+
+__all__ = ["register_model", "create_model", "list_models", "get_config"]
+
+Builder = Callable[[Dict[str, Any]], nn.Module]
+_REGISTRY: Dict[str, Builder] = {}
+_DTYPES = {"float32": torch.float32, "float64": torch.float64, "float16": torch.float16, "bfloat16": torch.bfloat16}
+
+
+def register_model(name: str) -> Callable[[Builder], Builder]:
+    """Decorator registering ``builder(cfg) -> nn.Module`` under ``name``."""
+
+    def deco(fn: Builder) -> Builder:
+        if name in _REGISTRY:
+            raise ValueError(f"name: model {name!r} is already registered")
+        _REGISTRY[name] = fn
+        return fn
+
+    return deco
+
+
+def list_models(pattern: str = "*") -> List[str]:
+    """Registered model names matching a shell-style ``pattern``, sorted."""
+    return sorted(n for n in _REGISTRY if fnmatch.fnmatch(n, pattern))
+
+
+def get_config(name: str, **overrides: Any) -> Dict[str, Any]:
+    """The model's configuration (its YAML) with ``overrides`` applied and validated."""
+    if name not in _REGISTRY:
+        raise ValueError(f"name: unknown model {name!r}; available: {list_models()}")
+    return merge_overrides(load_config(name), overrides, name)
+
+
+def create_model(name: str, **overrides: Any) -> nn.Module:
+    """Build zoo model ``name`` from its YAML configuration.
+
+    Args:
+        name: a name from :func:`list_models`.
+        **overrides: configuration keys of the model's YAML, dotted (``**{"pyramid.levels": 8}``)
+            or nested (``pyramid={"levels": 8}``); an unknown key raises ``ValueError``.
+
+    Returns:
+        The model in eval mode, in the configured ``dtype``.
+
+    Example:
+        >>> m = create_model("russell2014", dtype="float64")
+    """
+    cfg = get_config(name, **overrides)
+    model = _REGISTRY[name](cfg)
+    dtype = cfg.get("dtype", "float32")
+    if dtype not in _DTYPES:
+        raise ValueError(f"dtype: expected one of {sorted(_DTYPES)}, got {dtype!r}")
+    return model.to(_DTYPES[dtype]).eval()

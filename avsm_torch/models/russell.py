@@ -1,0 +1,104 @@
+"""Russell et al. (2014) proto-object saliency: channels I, C, O and the reference combination."""
+from __future__ import annotations
+
+from typing import Dict, List, NamedTuple, Sequence
+
+import torch
+from torch import Tensor, nn
+
+from ..features import FeatureExtractor, check_frame
+from ..normalization import itti_normalize
+from ..proto_object import ProtoObjectCore, SubChannelLayout
+
+__all__ = ["SaliencyOutput", "Russell2014"]
+
+
+class SaliencyOutput(NamedTuple):
+    """Output of the static proto-object model.
+
+    Attributes:
+        saliency: (B, 1, h, w) final map at the collapse level, on the reference's scale.
+        conspicuity: channel name → (B, 1, h, w) channel term; the terms sum to ``saliency``.
+        grouping: per level, (B, n_channels, H_k, W_k) normalised grouping activity per channel.
+    """
+
+    saliency: Tensor
+    conspicuity: Dict[str, Tensor]
+    grouping: List[Tensor]
+
+
+CHANNELS = ("intensity", "color", "orientation")
+
+
+class Russell2014(nn.Module):
+    """The reference static model: S_ref = w · Σ_X N(CM_X) over intensity, colour, orientation.
+
+    Args:
+        lum_mask_frac: colour luminance mask fraction (0.1).
+        reference_weight: the hard-coded 1/3 of the reference combination.
+        min_size: smallest accepted input side (3: every half-octave level is then >= 3×3).
+        **core: parameters of :class:`~avsm_torch.proto_object.ProtoObjectCore`.
+
+    Shape:
+        - Input: (B, 3, H, W), float (any range; global min-max normalised) or uint8.
+        - Output: :class:`SaliencyOutput` with maps of the collapse level's size.
+
+    Example:
+        >>> m = Russell2014()
+        >>> out = m(torch.rand(1, 3, 64, 64))
+        >>> out.saliency.shape
+        torch.Size([1, 1, 6, 6])
+    """
+
+    def __init__(
+        self,
+        channels: Sequence[str] = CHANNELS,
+        lum_mask_frac: float = 0.1,
+        reference_weight: float = 1.0 / 3.0,
+        min_size: int = 3,
+        **core,
+    ) -> None:
+        super().__init__()
+        channels = tuple(channels)
+        for c in channels:
+            if c not in CHANNELS:
+                raise ValueError(f"channels: expected names from {CHANNELS}, got {c!r}")
+        if len(channels) == 0:
+            raise ValueError("channels: expected at least one channel, got none")
+        dog_maps: List[int] = []
+        dog_channels: List[int] = []
+        ori_channel = -1
+        for i, c in enumerate(channels):
+            if c == "intensity":
+                dog_maps.append(0)
+                dog_channels.append(i)
+            elif c == "color":
+                dog_maps.extend([1, 2, 3, 4])
+                dog_channels.extend([i, i, i, i])
+            else:
+                ori_channel = i
+        layout = SubChannelLayout(dog_maps, dog_channels, 0 if ori_channel >= 0 else -1, ori_channel, len(channels))
+        self.features = FeatureExtractor(lum_mask_frac)
+        self.core = ProtoObjectCore(layout, **core)
+        self.channels: List[str] = list(channels)
+        self.reference_weight = float(reference_weight)
+        self.min_size = int(min_size)
+        self.register_buffer("_dtype_probe", torch.zeros(0), persistent=False)
+
+    def forward(self, x: Tensor) -> SaliencyOutput:
+        if not torch.jit.is_scripting():
+            if not isinstance(x, torch.Tensor):
+                raise TypeError(f"x: expected a torch.Tensor (B, 3, H, W), got {type(x).__name__}")
+        check_frame(x, "x")
+        if x.shape[2] < self.min_size or x.shape[3] < self.min_size:
+            raise ValueError(
+                f"x: expected height and width >= {self.min_size} for the pyramid, got {x.shape[2]}x{x.shape[3]}"
+            )
+        inten, color = self.features(x, self._dtype_probe.dtype)
+        maps = torch.cat([inten, color], dim=1)
+        po = self.core(maps)
+        terms = self.reference_weight * itti_normalize(po.conspicuity, self.core.norm_m)
+        cons: Dict[str, Tensor] = {}
+        for i, name in enumerate(self.channels):
+            cons[name] = terms[:, i : i + 1]
+        return SaliencyOutput(terms.sum(dim=1, keepdim=True), cons, po.grouping)

@@ -1,0 +1,122 @@
+"""Normalisation operators: linear rescale Lin/R, Itti local-maxima N, and the CS-pyramid norm N₁.
+
+All statistics are per map: reduced over the last two (spatial) axes only, never over the batch
+or channel axes (ALGORITHM.md §0.4, §0.5, §5, pitfall 16). Division guards follow the reference
+exactly; no epsilon is added anywhere.
+"""
+from __future__ import annotations
+
+from typing import Tuple
+
+import torch
+from torch import Tensor, nn
+
+__all__ = ["lin_rescale", "itti_normalize", "cs_normalize", "Rescale", "IttiNorm", "CSNorm"]
+
+
+def _spatial_minmax(x: Tensor) -> Tuple[Tensor, Tensor]:
+    mx = x.amax(dim=(-2, -1), keepdim=True)
+    mn = x.amin(dim=(-2, -1), keepdim=True)
+    return mx, mn
+
+
+def lin_rescale(x: Tensor, lo: float = 0.0, hi: float = 1.0) -> Tensor:
+    """Lin_[lo,hi]: per-map min-max stretch (§0.4).
+
+    A constant map becomes all zeros if it is zero, else the mid value (lo + hi) / 2.
+
+    Shape:
+        (..., H, W) -> (..., H, W)
+    """
+    mx, mn = _spatial_minmax(x)
+    rng = mx - mn
+    flat = rng == 0
+    safe = torch.where(flat, torch.ones_like(rng), rng)
+    y = (x - mn) / safe * (hi - lo) + lo
+    const = torch.where(mx == 0, torch.zeros_like(mx), torch.full_like(mx, 0.5 * (lo + hi)))
+    return torch.where(flat, const.expand_as(x), y)
+
+
+def _local_maxima_factor(y: Tensor, m: float) -> Tensor:
+    """(M - m̄)² factor of N from the interior 4-neighbour local maxima of y (…, H, W)."""
+    h, w = y.shape[-2], y.shape[-1]
+    shape = list(y.shape[:-2]) + [1, 1]
+    if h < 3 or w < 3:
+        return torch.ones(shape, dtype=y.dtype, device=y.device)
+    c = y[..., 1:-1, 1:-1]
+    is_max = (
+        (c >= m / 10.0)
+        & (c >= y[..., :-2, 1:-1])
+        & (c >= y[..., 2:, 1:-1])
+        & (c >= y[..., 1:-1, :-2])
+        & (c >= y[..., 1:-1, 2:])
+    )
+    n = is_max.sum(dim=(-2, -1), keepdim=True)
+    s = torch.where(is_max, c, torch.zeros_like(c)).sum(dim=(-2, -1), keepdim=True)
+    mean = torch.where(s > 0, s / n.clamp(min=1).to(y.dtype), torch.zeros_like(s))
+    many = (m - mean) * (m - mean)
+    one = torch.full_like(mean, m * m)
+    return torch.where(n > 1, many, torch.where(n == 1, one, torch.ones_like(mean)))
+
+
+def itti_normalize(x: Tensor, m: float = 10.0) -> Tensor:
+    """Itti local-maxima normalisation N(X) (§0.5): clamp, stretch to [0, M], weight by (M - m̄)².
+
+    Shape:
+        (..., H, W) -> (..., H, W)
+    """
+    y = lin_rescale(torch.relu(x), 0.0, m)
+    return y * _local_maxima_factor(y, m)
+
+
+def cs_normalize(s: Tensor, m: float = 10.0) -> Tuple[Tensor, Tensor]:
+    """Simultaneous light/dark normalisation N₁ of one CS level (§5).
+
+    κ = max N(|S|) / max |S| (0 when |S| ≡ 0) scales both L = [S]₊ and D = [-S]₊.
+
+    Returns:
+        (L, D), each shaped like ``s``.
+    """
+    light = torch.relu(s)
+    dark = torch.relu(-s)
+    t = light + dark
+    t_max = t.amax(dim=(-2, -1), keepdim=True)
+    n_max = itti_normalize(t, m).amax(dim=(-2, -1), keepdim=True)
+    kappa = torch.where(t_max > 0, n_max / torch.where(t_max > 0, t_max, torch.ones_like(t_max)), torch.zeros_like(t_max))
+    return kappa * light, kappa * dark
+
+
+class Rescale(nn.Module):
+    """R(X) = Lin_[0,1](X) per map (the seed paper's rescale). Shape: (..., H, W) -> same."""
+
+    def forward(self, x: Tensor) -> Tensor:
+        return lin_rescale(x, 0.0, 1.0)
+
+
+class IttiNorm(nn.Module):
+    """Itti local-maxima normalisation layer N (ALGORITHM.md §0.5).
+
+    Args:
+        m: upper end M of the normalisation range (10).
+
+    Shape:
+        (..., H, W) -> (..., H, W), values in [0, 1000].
+    """
+
+    def __init__(self, m: float = 10.0) -> None:
+        super().__init__()
+        self.m = float(m)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return itti_normalize(x, self.m)
+
+
+class CSNorm(nn.Module):
+    """CS-pyramid normalisation N₁: returns the scaled light and dark maps (ALGORITHM.md §5)."""
+
+    def __init__(self, m: float = 10.0) -> None:
+        super().__init__()
+        self.m = float(m)
+
+    def forward(self, s: Tensor) -> Tuple[Tensor, Tensor]:
+        return cs_normalize(s, self.m)

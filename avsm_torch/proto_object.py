@@ -1,0 +1,150 @@
+"""The proto-object machinery shared by every channel: sections 2-8.2 of ALGORITHM.md.
+
+Sub-channel maps → pyramids → centre-surround (DoG / even Gabor) → CS normalisation → edges →
+border ownership → grouping → N → across-scale merge → one conspicuity map per channel. All
+sub-channels travel together in the channel dimension; loops run over pyramid levels only.
+"""
+from __future__ import annotations
+
+from typing import List, NamedTuple, Sequence, Tuple
+
+import torch
+from torch import Tensor, nn
+
+from .border_ownership import BorderOwnership
+from .centre_surround import CentreSurround
+from .edges import EdgeEnergy
+from .filters import dog_kernel, zero_crossing_radius
+from .grouping import Grouping
+from .merge import AcrossScaleMerge
+from .normalization import cs_normalize, itti_normalize
+from .pyramid import ImagePyramid
+
+__all__ = ["SubChannelLayout", "ProtoObjectCore", "ProtoObjectMaps"]
+
+
+class SubChannelLayout(NamedTuple):
+    """How input maps become sub-channels and sub-channels become channels.
+
+    Attributes:
+        dog_maps: input-map index of each DoG sub-channel, in sub-channel order.
+        dog_channels: channel index of each DoG sub-channel.
+        ori_map: input-map index feeding the orientation sub-channels (-1: no orientation channel).
+        ori_channel: channel index of the orientation sub-channels (-1: none).
+        n_channels: number of channels.
+    """
+
+    dog_maps: List[int]
+    dog_channels: List[int]
+    ori_map: int
+    ori_channel: int
+    n_channels: int
+
+
+class ProtoObjectMaps(NamedTuple):
+    """Output of :class:`ProtoObjectCore`.
+
+    Attributes:
+        conspicuity: (B, n_channels, H_c, W_c) CM_X at the collapse level.
+        grouping: per level k, (B, n_channels, H_k, W_k) = Σ_sub N(G^k_sub) per channel.
+    """
+
+    conspicuity: Tensor
+    grouping: List[Tensor]
+
+
+class ProtoObjectCore(nn.Module):
+    """Conspicuity maps of several channels from their sub-channel input maps.
+
+    Args:
+        layout: a :class:`SubChannelLayout`.
+        orientations_deg: edge / orientation angles (0, 45, 90, 135).
+        levels, factor: pyramid depth and factor (10, 0.7071; 0.5 for full octave).
+        resize_boundary, resize_variant: resampling options (mirror, matlab).
+        cs_*: DoG parameters; edge_*: edge Gabor; ori_*: orientation-CS Gabor; gabor_nstds.
+        norm_m: Itti range M (10).
+        bo_*: border-ownership parameters; group_w_b: grouping inhibition; collapse_level (8).
+
+    Shape:
+        - Input: (B, U, H, W) input maps (U >= every index used by ``layout``).
+        - Output: :class:`ProtoObjectMaps`.
+    """
+
+    def __init__(
+        self,
+        layout: SubChannelLayout,
+        orientations_deg: Sequence[float] = (0.0, 45.0, 90.0, 135.0),
+        levels: int = 10,
+        factor: float = 0.7071,
+        resize_boundary: str = "mirror",
+        resize_variant: str = "matlab",
+        cs_zero_cross_radius: float = 2.0,
+        cs_surround_ratio: float = 3.0,
+        cs_halfsize_factor: float = 3.0,
+        edge_lambda: float = 4.0,
+        edge_sigma_factor: float = 0.56,
+        edge_gamma: float = 0.5,
+        gabor_nstds: float = 2.0,
+        ori_lambda: float = 8.0,
+        ori_sigma_factor: float = 0.4,
+        ori_gamma: float = 0.8,
+        norm_m: float = 10.0,
+        bo_vm_halfsize_factor: float = 3.0,
+        bo_scale_weight_base: float = 0.5,
+        bo_alpha: float = 1.0,
+        bo_w_opp: float = 1.0,
+        group_w_b: float = 1.0,
+        collapse_level: int = 8,
+    ) -> None:
+        super().__init__()
+        if collapse_level > levels:
+            raise ValueError(f"collapse_level: expected <= levels={levels}, got {collapse_level}")
+        if len(layout.dog_maps) != len(layout.dog_channels):
+            raise ValueError("layout: dog_maps and dog_channels must have the same length")
+        r0 = float(zero_crossing_radius(dog_kernel(cs_zero_cross_radius, cs_surround_ratio, cs_halfsize_factor)))
+        self.pyramid = ImagePyramid(levels, factor, resize_boundary, resize_variant)
+        self.cs = CentreSurround(
+            layout.dog_maps,
+            layout.ori_map,
+            orientations_deg,
+            cs_zero_cross_radius,
+            cs_surround_ratio,
+            cs_halfsize_factor,
+            ori_lambda,
+            ori_sigma_factor,
+            ori_gamma,
+            gabor_nstds,
+        )
+        self.edges = EdgeEnergy(orientations_deg, edge_lambda, edge_sigma_factor, edge_gamma, gabor_nstds)
+        self.bo = BorderOwnership(orientations_deg, r0, r0, bo_vm_halfsize_factor, bo_scale_weight_base, bo_alpha, bo_w_opp)
+        self.grouping = Grouping(orientations_deg, r0, r0, bo_vm_halfsize_factor, group_w_b)
+        self.merge = AcrossScaleMerge(collapse_level)
+        n_ori = len(orientations_deg) if layout.ori_map >= 0 else 0
+        sources = list(layout.dog_maps) + [layout.ori_map] * n_ori
+        channels = list(layout.dog_channels) + [layout.ori_channel] * n_ori
+        self.register_buffer("sub_source", torch.tensor(sources, dtype=torch.long), persistent=False)
+        self.register_buffer("sub_channel", torch.tensor(channels, dtype=torch.long), persistent=False)
+        self.n_channels = int(layout.n_channels)
+        self.n_inputs = max(sources) + 1 if len(sources) > 0 else 0
+        self.norm_m = float(norm_m)
+        self.r0 = r0
+
+    def forward(self, maps: Tensor) -> ProtoObjectMaps:
+        pyr = self.pyramid(maps)
+        light: List[Tensor] = []
+        dark: List[Tensor] = []
+        edges: List[Tensor] = []
+        for p in pyr:
+            s = self.cs(p)
+            lt, dk = cs_normalize(s, self.norm_m)
+            light.append(lt)
+            dark.append(dk)
+            edges.append(self.edges(p).index_select(1, self.sub_source))
+        bps, bms = self.bo(light, dark, edges)
+        per_level: List[Tensor] = []
+        for k in range(len(bps)):
+            g = itti_normalize(self.grouping(bps[k], bms[k]), self.norm_m)
+            b, h, w = g.shape[0], g.shape[2], g.shape[3]
+            f = torch.zeros(b, self.n_channels, h, w, dtype=g.dtype, device=g.device)
+            per_level.append(f.index_add(1, self.sub_channel, g))
+        return ProtoObjectMaps(self.merge(per_level), per_level)

@@ -1,0 +1,64 @@
+# Russell et al. (2014) proto-object saliency, as the public MATLAB reference computes it.
+# Every key of shared spec PARAMETERS.md that applies to the static I/C/O model. Overrides passed to
+# avsm_torch.create_model use the same keys, dotted ("pyramid.levels": 8) or nested (pyramid={"levels": 8}).
+# Keys marked (fixed) document the reference's choice; only that value is accepted.
+name: russell2014
+description: Proto-object saliency (Russell et al. 2014), channels I, C, O; reference combination 1/3·ΣN(CM).
+dtype: float32               # compute precision; float64 reproduces the reference to rounding
+channels: [intensity, color, orientation]
+orientations_deg: [0, 45, 90, 135]
+input:
+  rescale: global_minmax     # (fixed) one min-max over all three planes (§1.1)
+color:
+  lum_mask_frac: 0.1         # colour only where I >= 0.1·max I (§1.3)
+pyramid:
+  levels: 10
+  mode: half                 # half (factor 0.7071) or full (0.5)
+  factor_half: 0.7071        # the literal value, not 1/sqrt(2)
+  factor_full: 0.5
+resize:
+  kernel: cubic              # (fixed) Keys a = -0.5 for the pyramid and the merge
+  antialias: true
+  boundary: mirror           # mirror (current MATLAB) or clamp (older MATLAB)
+  variant: matlab            # matlab or octave_native (comparisons only)
+cs:
+  zero_cross_radius: 2       # r of calcSigma
+  surround_ratio: 3          # sigma_o = 3·sigma_i
+  halfsize_factor: 3         # half-size ceil(3 sigma): 19×19 kernel
+  padding: replicate         # (fixed)
+edge:
+  lambda: 4
+  sigma_factor: 0.56
+  gamma: 0.5
+gabor:
+  nstds: 2
+  normalize: unit_area_mean_free   # (fixed) 1/(2π σx σy), then subtract the mean
+ori_cs:
+  lambda: 8
+  sigma_factor: 0.4
+  gamma: 0.8
+norm:
+  M: 10
+  thresh_frac: 0.1           # (fixed) local-maximum threshold M/10
+  neighbourhood: 4_connected_interior   # (fixed)
+bo:
+  vm_halfsize_factor: 3      # 13×13 von Mises kernels (kappa = R0, derived)
+  vm_padding: zero           # (fixed)
+  scale_weight_base: 0.5
+  scale_resize: nearest      # (fixed)
+  alpha: 1
+  w_opp: 1
+group:
+  w_b: 1
+  pad_excitatory: replicate  # (fixed)
+  pad_inhibitory: max        # (fixed) constant = max of the inhibitory map
+  wta_tie: lowest_index      # (fixed)
+merge:
+  collapse_level: 8
+  resize: cubic              # (fixed)
+fusion:
+  mode: reference            # (fixed for this model) 1/3·Σ N(CM) over I, C, O
+  reference_weight: 0.3333333333333333
+threshold:
+  high_salience: 0.75
+  contour_tol: 0.02
