@@ -40,12 +40,10 @@ def attenuation_width(h: int, w: int) -> int:
 
 
 def _ramp(n: int, b: int) -> Tensor:
-    v = torch.ones(n, dtype=torch.float64)
-    for j in range(b):
-        c = float(j + 1) / float(b + 1)
-        v[j] = c
-        v[n - 1 - j] = c
-    return v
+    """(n,) float64: (j + 1)/(b + 1) at distance j < b from either end, else 1."""
+    i = torch.arange(n, dtype=torch.float64)
+    d = torch.minimum(i, float(n - 1) - i)
+    return torch.where(d < float(b), (d + 1.0) / float(b + 1), torch.ones_like(d))
 
 
 class CenterSurround(nn.Module):
@@ -79,7 +77,7 @@ class CenterSurround(nn.Module):
         return out
 
     def _ramps(self, h: int, w: int, x: Tensor) -> Tuple[Tensor, Tensor]:
-        key = str(h) + "_" + str(w) + str(x.dtype) + str(x.device)
+        key = str(h) + "_" + str(w) + "|" + str(x.dtype) + "|" + str(x.device)
         if key not in self._cache:
             b = attenuation_width(h, w)
             self._cache[key + "r"] = _ramp(h, b).view(h, 1).to(dtype=x.dtype, device=x.device)

@@ -11,10 +11,13 @@ with ``A`` the sum of all taps.  Samples whose taps all fall inside keep the pla
 Two forms are provided: a strided convolution (pyramid REDUCE on large images) and a dense
 axis matrix (the normalisation's small level-5 maps), both with the border factors applied as a
 separate multiplication after the weighted sum, as the toolbox does.
+
+Note: the taps are tensors, never Python float lists: under TorchScript ``torch.tensor(List[float])``
+and item assignment of a float round through float32.
 """
 from __future__ import annotations
 
-from typing import List, Tuple
+from typing import Tuple
 
 import torch
 import torch.nn.functional as F
@@ -23,42 +26,41 @@ from torch import Tensor
 __all__ = ["energy_factors", "axis_filter_matrix", "filter_axis_conv"]
 
 
-def energy_factors(n: int, taps: List[float]) -> Tensor:
+def energy_factors(n: int, taps: Tensor) -> Tensor:
     """Border factors ``A / partial`` (1 in the interior) for an axis of length ``n``.
 
     Args:
         n: axis length (>= 1).
-        taps: correlation weights at offsets ``-r .. r`` (odd length ``2r + 1``).
+        taps: (2r + 1,) correlation weights at offsets ``-r .. r``.
 
     Returns:
-        float64 host tensor of shape (n,).
+        tensor of shape (n,), in ``taps``' dtype and device.
     """
-    k = len(taps)
+    k = taps.shape[0]
     r = (k - 1) // 2
-    full = 0.0
-    for v in taps:
-        full += v
-    w = torch.tensor(taps, dtype=torch.float64)
-    idx = torch.arange(n, dtype=torch.int64).unsqueeze(1) + torch.arange(-r, r + 1, dtype=torch.int64).unsqueeze(0)
+    dev = taps.device
+    idx = torch.arange(n, dtype=torch.int64, device=dev).unsqueeze(1) + torch.arange(
+        -r, r + 1, dtype=torch.int64, device=dev
+    ).unsqueeze(0)
     inside = (idx >= 0) & (idx < n)
-    partial = (w.unsqueeze(0) * inside.to(torch.float64)).sum(dim=1)
+    partial = (taps.unsqueeze(0) * inside.to(taps.dtype)).sum(dim=1)
     interior = inside.all(dim=1)
-    return torch.where(interior, torch.ones_like(partial), full / partial)
+    return torch.where(interior, torch.ones_like(partial), taps.sum() / partial)
 
 
-def axis_filter_matrix(n: int, taps: List[float]) -> Tuple[Tensor, Tensor]:
-    """Dense zero-padded correlation matrix (n, n) and its border factors (n,), float64 host.
+def axis_filter_matrix(n: int, taps: Tensor) -> Tuple[Tensor, Tensor]:
+    """Dense zero-padded correlation matrix (n, n) and its border factors (n,) for (2r + 1,) ``taps``.
 
     ``y = (A @ x) * f`` along the axis is the energy-preserving filtering of ``x``.
     """
-    k = len(taps)
+    k = taps.shape[0]
     r = (k - 1) // 2
-    w = torch.tensor(taps, dtype=torch.float64)
-    i = torch.arange(n, dtype=torch.int64).unsqueeze(1)
-    j = torch.arange(n, dtype=torch.int64).unsqueeze(0)
+    dev = taps.device
+    i = torch.arange(n, dtype=torch.int64, device=dev).unsqueeze(1)
+    j = torch.arange(n, dtype=torch.int64, device=dev).unsqueeze(0)
     off = j - i + r
     valid = (off >= 0) & (off < k)
-    a = torch.where(valid, w[off.clamp(0, k - 1)], torch.zeros((n, n), dtype=torch.float64))
+    a = torch.where(valid, taps[off.clamp(0, k - 1)], torch.zeros((n, n), dtype=taps.dtype, device=dev))
     return a, energy_factors(n, taps)
 
 

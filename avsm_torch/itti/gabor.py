@@ -177,7 +177,7 @@ class GaborOrientation(nn.Module):
 
     def _border_map(self, h: int, w: int, x: Tensor) -> Tensor:
         """(A*P, h, w) multiplicative border map of the toolbox rule (ITTI.md §6.3)."""
-        key = str(h) + "_" + str(w) + str(x.dtype) + str(x.device)
+        key = str(h) + "_" + str(w) + "|" + str(x.dtype) + "|" + str(x.device)
         if key not in self._cache:
             n = self.row_factors.shape[0]
             rows = torch.ones(n, h, dtype=torch.float64)

@@ -12,7 +12,7 @@ Every map of a (B, C, h, w) batch is normalised on its own; all maps of a batch 
 from __future__ import annotations
 
 import math
-from typing import Dict, List, Tuple
+from typing import Dict, Tuple
 
 import torch
 from torch import Tensor, nn
@@ -34,15 +34,14 @@ def range_rescale(x: Tensor, lo: float, hi: float) -> Tensor:
     return torch.where(flat, torch.full_like(x, (lo + hi) / 2.0), out)
 
 
-def gaussian_taps(peak: float, sigma: float, max_hw: int) -> List[float]:
-    """Taps ``peak·exp(−t²/(2σ²))`` for t = −hw .. hw, hw = ⌊σ·√(−2 ln 0.01)⌋ capped at ``max_hw`` > 0."""
+def gaussian_taps(peak: float, sigma: float, max_hw: int) -> Tensor:
+    """Taps ``peak·exp(−t²/(2σ²))`` (float64, host) for t = −hw .. hw, hw = ⌊σ·√(−2 ln 0.01)⌋
+    capped at ``max_hw`` when ``max_hw > 0``; not renormalised."""
     hw = int(math.floor(sigma * math.sqrt(-2.0 * math.log(0.01))))
     if max_hw > 0 and hw > max_hw:
         hw = max_hw
-    taps: List[float] = []
-    for t in range(-hw, hw + 1):
-        taps.append(peak * math.exp(-float(t * t) / (2.0 * sigma * sigma)))
-    return taps
+    t = torch.arange(-hw, hw + 1, dtype=torch.float64)
+    return peak * torch.exp(-(t * t) / (2.0 * sigma * sigma))
 
 
 class IterativeNormalization(nn.Module):
@@ -82,7 +81,7 @@ class IterativeNormalization(nn.Module):
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})
 
     @torch.jit.export
-    def kernels(self, h: int, w: int) -> Tuple[List[float], List[float]]:
+    def kernels(self, h: int, w: int) -> Tuple[Tensor, Tensor]:
         """1-D excitation and inhibition taps for an h × w map."""
         z = float(max(h, w))
         q = max(0, min(h, w) // 2 - 1)
@@ -94,7 +93,7 @@ class IterativeNormalization(nn.Module):
 
     def _operators(self, h: int, w: int, x: Tensor) -> Tuple[Tensor, Tensor, Tensor, Tensor]:
         """Row matrices (2, h, h), row factors (2, h, 1), column matrices^T (2, w, w), column factors (2, 1, w)."""
-        key = str(h) + "_" + str(w) + str(x.dtype) + str(x.device)
+        key = str(h) + "_" + str(w) + "|" + str(x.dtype) + "|" + str(x.device)
         if key + "a" not in self._cache:
             ex, inh = self.kernels(h, w)
             ae_h, fe_h = axis_filter_matrix(h, ex)

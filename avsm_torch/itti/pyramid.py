@@ -44,16 +44,15 @@ class DyadicPyramid(nn.Module):
 
     def __init__(self) -> None:
         super().__init__()
-        conv = [v / 33.0 for v in TOOLBOX_REDUCE_KERNEL]
-        taps = conv[::-1]  # correlation weights at offsets -3 .. 3
-        self.taps: List[float] = taps
-        self.register_buffer("weight", torch.tensor(taps, dtype=torch.float64), persistent=False)
+        conv = torch.tensor(TOOLBOX_REDUCE_KERNEL, dtype=torch.float64) / 33.0
+        # correlation weights at offsets -3 .. 3 (the convolution kernel flipped)
+        self.register_buffer("weight", torch.flip(conv, dims=(0,)), persistent=False)
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})
 
     def _factors(self, n: int, x: Tensor) -> Tensor:
-        key = str(n) + str(x.dtype) + str(x.device)
+        key = str(n) + "|" + str(x.dtype) + "|" + str(x.device)
         if key not in self._cache:
-            f = energy_factors(n, self.taps)[0::2][: n // 2]
+            f = energy_factors(n, self.weight)[0::2][: n // 2]
             self._cache[key] = f.to(dtype=x.dtype, device=x.device)
         return self._cache[key]
 
