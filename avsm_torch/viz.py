@@ -47,6 +47,10 @@ PathLike = Union[str, "os.PathLike[str]"]
 #: the dark and the bright end of the inferno heat map and on natural images.
 CONTOUR_COLOR: Tuple[int, int, int] = (0, 255, 255)
 _COLORMAP = cv2.COLORMAP_INFERNO
+# The colormap as a (256, 3) RGB table, built once (cheaper than applyColorMap per frame).
+_LUT = np.ascontiguousarray(
+    cv2.applyColorMap(np.arange(256, dtype=np.uint8).reshape(256, 1), _COLORMAP)[:, 0, ::-1]
+)
 
 
 def _as_map(m: Any, name: str = "m") -> np.ndarray:
@@ -88,8 +92,9 @@ def _check_size(size: Any, name: str = "size") -> Tuple[int, int]:
 
 
 def _upsample(m: np.ndarray, size: Optional[Tuple[int, int]]) -> np.ndarray:
-    """Cubic size form of Z (MATLAB-exact) to ``size``; identity when the size is the same."""
-    if size is None or tuple(size) == m.shape:
+    """Cubic size form of Z (MATLAB-exact) of the last two dims to ``size`` (identity when the
+    size is the same)."""
+    if size is None or tuple(size) == m.shape[-2:]:
         return m
     import torch
 
@@ -98,6 +103,19 @@ def _upsample(m: np.ndarray, size: Optional[Tuple[int, int]]) -> np.ndarray:
     # float32 is ample for display and contours, and about twice as fast as float64
     x = torch.from_numpy(np.ascontiguousarray(m, dtype=np.float32))
     return resize_to(x, (int(size[0]), int(size[1]))).numpy().astype(np.float64)
+
+
+def _upsample_many(maps: Mapping[str, np.ndarray], size: Tuple[int, int]) -> Dict[str, np.ndarray]:
+    """:func:`_upsample` of several maps, one batched resize per distinct native size."""
+    groups: Dict[Tuple[int, int], List[str]] = {}
+    for name, a in maps.items():
+        groups.setdefault(a.shape, []).append(name)
+    out: Dict[str, np.ndarray] = {}
+    for names in groups.values():
+        up = _upsample(np.stack([maps[n] for n in names]), size)
+        for n, u in zip(names, up):
+            out[n] = u
+    return out
 
 
 def _range(m: np.ndarray, vmin: Optional[float], vmax: Optional[float]) -> Tuple[float, float]:
@@ -121,7 +139,7 @@ def _unit(m: np.ndarray, lo: float, hi: float) -> np.ndarray:
 
 def _colorize(u: np.ndarray) -> np.ndarray:
     g = np.rint(np.clip(u, 0.0, 1.0) * 255.0).astype(np.uint8)
-    return cv2.cvtColor(cv2.applyColorMap(g, _COLORMAP), cv2.COLOR_BGR2RGB)
+    return np.take(_LUT, g, axis=0)
 
 
 def heatmap(
@@ -149,10 +167,27 @@ def heatmap(
 
 
 def _contours_of_unit(u: np.ndarray, threshold: float) -> List[np.ndarray]:
+    """Marching-squares isolines of ``u`` at ``threshold``, in (x, y) pixel coordinates.
+
+    Only the bounding box of the pixels above the level, grown by one pixel, is traced: every
+    cell the level crosses has a corner above it, so the lines are the same as on the whole
+    grid, at the cost of the salient region only.
+    """
     import contourpy
 
-    gen = contourpy.contour_generator(z=u, name="serial", line_type="Separate")
-    return [np.asarray(line, dtype=np.float64) for line in gen.lines(float(threshold)) if len(line) >= 2]
+    above = u > threshold
+    rows = np.flatnonzero(above.any(axis=1))  # (a level exactly on a plateau is not traced)
+    if rows.size == 0 or above.all():
+        return []
+    cols = np.flatnonzero(above.any(axis=0))
+    r0, r1 = max(0, int(rows[0]) - 1), min(u.shape[0], int(rows[-1]) + 2)
+    c0, c1 = max(0, int(cols[0]) - 1), min(u.shape[1], int(cols[-1]) + 2)
+    sub = np.ascontiguousarray(u[r0:r1, c0:c1])
+    if min(sub.shape) < 2:  # a map one pixel high or wide has no cells to trace
+        return []
+    gen = contourpy.contour_generator(z=sub, name="serial", line_type="Separate")
+    offset = np.array([c0, r0], dtype=np.float64)
+    return [np.asarray(line, dtype=np.float64) + offset for line in gen.lines(float(threshold)) if len(line) >= 2]
 
 
 def isocontours(
@@ -195,17 +230,28 @@ def draw_contours(
     color: Tuple[int, int, int] = CONTOUR_COLOR,
     thickness: Optional[int] = None,
 ) -> np.ndarray:
-    """Draw polylines (as from :func:`isocontours`) on a copy of ``image``, anti-aliased,
-    in ``color`` over a black outline. ``thickness`` defaults to ``max(1, min(H, W) // 150)``."""
+    """Draw polylines (as from :func:`isocontours`) on a copy of ``image``.
+
+    The curves are rasterised once, one pixel wide at sub-pixel precision, and widened by
+    morphological dilation: ``thickness`` pixels of ``color`` over a black outline one pixel
+    wider on each side (OpenCV's thick or anti-aliased polylines cost 10-100x more on the
+    long contours of a noisy map). ``thickness`` defaults to ``max(2, min(H, W) // 128)``.
+    """
     img = _check_image(image).copy()
-    t = max(1, min(img.shape[:2]) // 150) if thickness is None else int(thickness)
+    t = max(2, min(img.shape[:2]) // 128) if thickness is None else int(thickness)
     if t < 1:
         raise ValueError(f"thickness: expected >= 1, got {thickness}")
     shift = 4
     pts = [np.rint(c * (1 << shift)).astype(np.int32).reshape(-1, 1, 2) for c in contours if len(c) >= 2]
-    if pts:
-        cv2.polylines(img, pts, False, (0, 0, 0), t + 2, cv2.LINE_AA, shift)
-        cv2.polylines(img, pts, False, tuple(int(c) for c in color), t, cv2.LINE_AA, shift)
+    if not pts:
+        return img
+    line = np.zeros(img.shape[:2], np.uint8)
+    cv2.polylines(line, pts, False, 255, 1, cv2.LINE_8, shift)
+    outline = cv2.dilate(line, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (t + 2, t + 2)))
+    if t > 1:
+        line = cv2.dilate(line, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (t, t)))
+    img[outline > 0] = 0
+    img[line > 0] = np.asarray(color, np.uint8)
     return img
 
 
@@ -306,14 +352,15 @@ def panel(
     th -= th % 2
     tiles = [cv2.resize(img, (tw, th), interpolation=cv2.INTER_AREA)]
     _label(tiles[0], frame_label)
-    for name, m in maps.items():
-        a = _as_map(m, f"maps[{name!r}]")
+    natives = {name: _as_map(m, f"maps[{name!r}]") for name, m in maps.items()}
+    ups = _upsample_many(natives, (th, tw))
+    for name, a in natives.items():
         vmin, vmax = ranges.get(name, (None, None))
         lo, hi = _range(a, vmin, vmax)
-        u = _unit(_upsample(a, (th, tw)), lo, hi)
+        u = _unit(ups[name], lo, hi)
         tile = _colorize(u)
         if name in contours:
-            tile = draw_contours(tile, _contours_of_unit(u, threshold), thickness=1)
+            tile = draw_contours(tile, _contours_of_unit(u, threshold), thickness=2)
         _label(tile, str(name))
         tiles.append(tile)
     cols = min(ncols, len(tiles))

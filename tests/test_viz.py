@@ -229,3 +229,24 @@ def test_timeline_plot_errors_leave_no_file(tmp_path):
     with pytest.raises(ValueError, match="rate"):
         viz.timeline_plot(tmp_path / "t.png", {"x": [0.1]}, rate=0)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_isocontours_equal_full_grid_tracing():
+    # the bounding-box shortcut must give the very lines of marching squares on the whole grid
+    import contourpy
+
+    rng = np.random.default_rng(3)
+    m = sum(gaussian_map(rng.uniform(1.5, 4), cy=rng.uniform(0, H8), cx=rng.uniform(0, W8)) for _ in range(4))
+    m = m + 0.05 * rng.random((H8, W8))
+    for thr in (0.3, 0.75, 0.95):
+        got = viz.isocontours(m, thr, size=(120, 160))
+        u = viz._unit(viz._upsample(viz._as_map(m), (120, 160)), m.min(), m.max())
+        full = contourpy.contour_generator(z=u, name="serial", line_type="Separate").lines(thr)
+        key = lambda lines: sorted(tuple(np.round(np.asarray(c), 9).ravel()) for c in lines)
+        assert len(got) == len(full) and key(got) == key(full)
+
+
+def test_heatmap_is_opencv_inferno_in_rgb():
+    m = np.random.default_rng(5).random((30, 40))
+    want = cv2.cvtColor(cv2.applyColorMap(np.rint(m * 255).astype(np.uint8), cv2.COLORMAP_INFERNO), cv2.COLOR_BGR2RGB)
+    np.testing.assert_array_equal(viz.heatmap(m), want)

@@ -32,6 +32,16 @@ def _frames(n: int):
         yield np.ascontiguousarray(np.roll(base, 2 * j, axis=1))
 
 
+def _level8_map(h: int = 23, w: int = 46) -> np.ndarray:
+    """A level-8 sized map (of 256 x 512) like a saliency map: a few blobs and mild texture."""
+    rng = np.random.default_rng(0)
+    y, x = np.mgrid[0:h, 0:w].astype(np.float64)
+    m = 0.04 * rng.random((h, w))
+    for cy, cx, s, a in ((7, 10, 2.5, 1.0), (15, 33, 3.5, 0.8), (12, 22, 1.5, 0.5)):
+        m += a * np.exp(-((y - cy) ** 2 + (x - cx) ** 2) / (2 * s * s))
+    return (m / m.max()).astype(np.float32)
+
+
 def _rate(fn, n: int, reps: int = 3) -> float:
     """Items per second of ``fn`` (which handles ``n`` items), best of ``reps`` runs."""
     best = float("inf")
@@ -91,7 +101,7 @@ def run(threads: int = 2) -> None:
         print(f"  decode  VideoReader, all      : {every:7.1f} frames/s  ({every / raw:.2f} x cv2 read: timestamps + RGB)")
         print(f"  decode  VideoReader @10 of 30 : {at10:7.1f} analysis frames/s  ({at10 * FPS / 10.0:.1f} source frames/s)")
 
-        m8 = np.random.default_rng(0).random((23, 46)).astype(np.float32)  # level 8 of 256 x 512
+        m8 = _level8_map()
         frame = frames[0]
         names = ["I", "C", "O", "M", "A", "VSM", "ASM", "AVSM1"]
         maps = {n: np.roll(m8, i, axis=1) for i, n in enumerate(names)}
