@@ -3,6 +3,7 @@
 * :func:`read_ambix` — a WAV/FLAC file (soundfile) as ambiX (ACN/SN3D, (N+1)² channels), or
   first-order FuMa (W X Y Z, W at −3 dB) converted to ambiX.
 * :func:`read_multichannel` — any multichannel file (e.g. a microphone-array recording).
+  (FLAC holds at most 8 channels: higher-order ambiX and array recordings come as WAV/RF64/CAF.)
 * :func:`frame_bounds`, :func:`num_frames`, :func:`frames`, :func:`stack_frames` — video-aligned
   framing. With hop = fs/fps (4410 samples at 44.1 kHz and 10 fps), frame k covers samples
   [round(k·fs/fps), round((k+1)·fs/fps)), computed from k with exact rational arithmetic, so a
@@ -15,6 +16,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 import os
 from fractions import Fraction
 from typing import Iterator, Optional, Tuple, Union
@@ -86,14 +88,14 @@ def read_ambix(
 
 # ---------------------------------------------------------------------- framing
 def _rate(x: Rate, name: str) -> Fraction:
-    if isinstance(x, bool) or not isinstance(x, (int, float, Fraction)):
+    if isinstance(x, bool) or not isinstance(x, numbers.Real):
         raise TypeError(f"{name}: expected a number, got {type(x).__name__}")
-    if isinstance(x, float):
-        if not math.isfinite(x):
-            raise ValueError(f"{name}: expected a finite positive rate, got {x!r}")
-        f = Fraction(x).limit_denominator(1_000_000)  # 29.97002997... -> 30000/1001
+    if isinstance(x, numbers.Rational):
+        f = Fraction(int(x.numerator), int(x.denominator))
     else:
-        f = Fraction(x)
+        if not math.isfinite(float(x)):
+            raise ValueError(f"{name}: expected a finite positive rate, got {x!r}")
+        f = Fraction(float(x)).limit_denominator(1_000_000)  # 29.97002997... -> 30000/1001
     if f <= 0:
         raise ValueError(f"{name}: expected a positive rate, got {x!r}")
     return f
@@ -108,8 +110,9 @@ def frame_bounds(k: int, fs: Rate, fps: Rate) -> Tuple[int, int]:
 
     ``fps`` may be a float (a float like 29.97002997 is read as 30000/1001) or a ``Fraction``.
     """
-    if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+    if isinstance(k, bool) or not isinstance(k, numbers.Integral) or k < 0:
         raise ValueError(f"k: expected a non-negative int frame index, got {k!r}")
+    k = int(k)
     hop = _rate(fs, "fs") / _rate(fps, "fps")
     return _round_half_up(k * hop), _round_half_up((k + 1) * hop)
 
