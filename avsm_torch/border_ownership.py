@@ -84,15 +84,44 @@ class BorderOwnership(nn.Module):
         return torch.cat([lp, dp], 1).reshape(b, s, 4 * n, h, w)
 
     def accumulate(self, side: List[Tensor]) -> List[Tensor]:
-        """Ṽ^k = Σ_{l>=k} base^(l-1) · Z_nn(V^l; size_k) for every target level k."""
+        """Ṽ^k = Σ_{l>=k} base^(l-1) · Z_nn(V^l; size_k) for every target level k.
+
+        Columns are gathered per source level (to the target width), the row-gathered maps are
+        stacked row-wise, and the weighted sum over source levels is one ``embedding_bag``
+        per target level: each target row is a weighted bag of source rows.
+        """
         out: List[Tensor] = []
         levels = len(side)
+        lead = side[0].shape[:-2]
+        planes = 1
+        for d in lead:
+            planes *= d
         for k in range(levels):
             hk, wk = side[k].shape[-2], side[k].shape[-1]
-            acc = side[k] * (self.base ** k)
-            for l in range(k + 1, levels):
-                acc = acc + self.resize.to_size(side[l], hk, wk, "nearest") * (self.base ** l)
-            out.append(acc)
+            if k == levels - 1:
+                out.append(side[k] * (self.base ** k))
+                continue
+            rows: List[Tensor] = []
+            index: List[Tensor] = []
+            offset = 0
+            for l in range(k, levels):
+                v = side[l]
+                hl, wl = v.shape[-2], v.shape[-1]
+                if l > k:
+                    v = v.index_select(-1, self.resize._index(wl, wk, float(wk) / float(wl), v))
+                    r = self.resize._index(hl, hk, float(hk) / float(hl), v)
+                else:
+                    r = torch.arange(hk, device=v.device)
+                rows.append(v.reshape(planes, hl, wk).transpose(0, 1))
+                index.append(r + offset)
+                offset += hl
+            table = torch.cat(rows, 0).reshape(offset, planes * wk)
+            idx = torch.stack(index, 1)
+            weights = torch.tensor(
+                [self.base ** l for l in range(k, levels)], dtype=table.dtype, device=table.device
+            ).expand(hk, levels - k).contiguous()
+            acc = F.embedding_bag(idx, table, mode="sum", per_sample_weights=weights)
+            out.append(acc.reshape(hk, planes, wk).transpose(0, 1).reshape(side[k].shape))
         return out
 
     def responses(self, acc: Tensor, edge: Tensor) -> Tuple[Tensor, Tensor]:

@@ -130,6 +130,11 @@ class ProtoObjectCore(nn.Module):
         self.r0 = r0
 
     def forward(self, maps: Tensor) -> ProtoObjectMaps:
+        # Every stage from a map F to N(G^k) is invariant to F -> F + b (zero-sum kernels,
+        # resampling weights summing to 1, replicate padding). Removing each map's minimum
+        # changes nothing analytically but makes a constant map exactly zero, so a uniform
+        # frame or a silent audio map yields exactly zero instead of amplified rounding noise.
+        maps = maps - maps.amin(dim=(-2, -1), keepdim=True)
         pyr = self.pyramid(maps)
         light: List[Tensor] = []
         dark: List[Tensor] = []

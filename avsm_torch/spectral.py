@@ -1,0 +1,68 @@
+"""FFT correlation with cached kernel spectra, for the large kernels of the fast float32 path.
+
+``valid_correlate_sum`` computes Σ_c (X_c ⋆ K_c) in 'valid' mode: one forward transform per
+input plane, the products summed in the frequency domain, one inverse transform per output.
+Transform sizes are rounded up to 2·3·5-smooth lengths, where pocketfft/MKL are fastest.
+Correlation (no flip) is the product with the conjugate kernel spectrum.
+"""
+from __future__ import annotations
+
+from typing import Dict
+
+import torch
+from torch import Tensor, nn
+
+__all__ = ["smooth_size", "SpectralCorrelator"]
+
+
+def smooth_size(n: int) -> int:
+    """Smallest m >= n whose only prime factors are 2, 3 and 5."""
+    m = max(int(n), 1)
+    found = False
+    while not found:
+        r = m
+        for p in [2, 3, 5]:
+            while r % p == 0:
+                r = r // p
+        if r == 1:
+            found = True
+        else:
+            m += 1
+    return m
+
+
+class SpectralCorrelator(nn.Module):
+    """Valid-mode correlation of padded planes with a fixed kernel bank, through the FFT.
+
+    Args:
+        kernels: (C, kh, kw) real kernel bank (one kernel per input plane).
+
+    Shape:
+        - Input: (N, C, Hp, Wp) padded planes.
+        - Output: (N, Hp - kh + 1, Wp - kw + 1) = Σ_c X_c ⋆ K_c.
+    """
+
+    __annotations__ = {"_cache": Dict[str, Tensor]}
+
+    def __init__(self, kernels: Tensor) -> None:
+        super().__init__()
+        self.register_buffer("kernels", kernels.clone(), persistent=False)
+        self.kh = int(kernels.shape[-2])
+        self.kw = int(kernels.shape[-1])
+        self._cache = torch.jit.annotate(Dict[str, Tensor], {})
+
+    def _spectrum(self, fh: int, fw: int, x: Tensor) -> Tensor:
+        key = str(fh) + "x" + str(fw) + str(x.dtype) + str(x.device)
+        if key not in self._cache:
+            k = self.kernels.to(device=x.device, dtype=torch.float64)
+            self._cache[key] = torch.conj(torch.fft.rfft2(k, s=[fh, fw])).to(torch.complex64 if x.dtype != torch.float64 else torch.complex128)
+        return self._cache[key]
+
+    def forward(self, x: Tensor) -> Tensor:
+        hp, wp = x.shape[-2], x.shape[-1]
+        fh = smooth_size(hp)
+        fw = smooth_size(wp)
+        spec = torch.fft.rfft2(x, s=[fh, fw])
+        acc = (spec * self._spectrum(fh, fw, x)).sum(dim=1)
+        y = torch.fft.irfft2(acc, s=[fh, fw])
+        return y[..., : hp - self.kh + 1, : wp - self.kw + 1]

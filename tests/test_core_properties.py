@@ -1,0 +1,193 @@
+"""Independent properties of the proto-object core and russell2014: invariances, batching,
+TorchScript, dtypes, sizes, configuration handling and bad-input errors."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+import avsm_torch
+from avsm_torch.filters import border_ownership_kernels, dog_kernel, gabor_kernel, zero_crossing_radius
+from avsm_torch.normalization import itti_normalize, lin_rescale
+from avsm_torch.proto_object import ProtoObjectCore, SubChannelLayout
+from avsm_torch.pyramid import pyramid_sizes
+
+torch.set_num_threads(2)
+
+
+@pytest.fixture(scope="module")
+def model64():
+    return avsm_torch.create_model("russell2014", dtype="float64")
+
+
+@pytest.fixture(scope="module")
+def model32():
+    return avsm_torch.create_model("russell2014")
+
+
+def _scene(h=64, w=80, seed=0, dtype=torch.float64):
+    g = torch.Generator().manual_seed(seed)
+    x = torch.rand(1, 3, h, w, generator=g, dtype=dtype) * 0.3
+    x[:, 0, h // 4 : h // 2, w // 4 : w // 2] += 0.6
+    x[:, 2, h // 2 :, w // 2 : w // 2 + 6] += 0.5
+    return x
+
+
+def test_kernel_check_values():
+    k = dog_kernel()
+    assert k.shape == (19, 19) and abs(k.sum()) < 1e-15
+    assert k[9, 9] == pytest.approx(0.1748476, abs=1e-7)
+    assert k[9, 10] == pytest.approx(0.085624, abs=1e-6)
+    assert k[9, 12] == pytest.approx(-0.011028, abs=1e-6)
+    assert zero_crossing_radius(k) == 2
+    shapes = [gabor_kernel(math.radians(t), 4, 2.24, 0.5).shape for t in (0, 45, 90, 135)]
+    assert shapes == [(11, 19), (15, 15), (19, 11), (15, 15)]
+    shapes = [gabor_kernel(math.radians(t), 8, 3.2, 0.8).shape for t in (0, 45, 90, 135)]
+    assert shapes == [(15, 17), (13, 13), (17, 15), (13, 13)]
+    assert gabor_kernel(0, 4, 2.24, 0.5)[5, 9] == pytest.approx(0.015807, abs=1e-6)
+    assert gabor_kernel(0, 4, 2.24, 0.5, "odd")[6, 9] == pytest.approx(0.014355, abs=1e-6)
+    kp, km = border_ownership_kernels(tuple(math.radians(t) for t in (0, 45, 90, 135)))
+    assert kp[2, 6, 6] == pytest.approx(0.008035, abs=1e-6) and km[2, 6, 6] == pytest.approx(0.438676, abs=1e-6)
+    assert kp[1].sum() == pytest.approx(18.1484, abs=1e-4) and km[1].sum() == pytest.approx(18.3983, abs=1e-4)
+
+
+def test_pyramid_sizes_check_values():
+    assert [s[0] for s in pyramid_sizes(512, 512)][1:] == [363, 257, 182, 129, 92, 66, 47, 34, 25]
+    assert pyramid_sizes(1044, 1328)[7] == (94, 119)
+    assert [s[0] for s in pyramid_sizes(10, 10)][1:] == [8, 6, 5, 4, 3, 3, 3, 3, 3]
+    assert pyramid_sizes(480, 640, factor=0.5)[-1] == (1, 2)
+
+
+def test_itti_norm_rules():
+    x = torch.zeros(1, 1, 7, 7, dtype=torch.float64)
+    x[0, 0, 3, 3] = 2.0
+    assert float(itti_normalize(x).max()) == pytest.approx(1000.0)  # one maximum: ×100
+    x[0, 0, 1, 1] = 2.0
+    assert float(itti_normalize(x).abs().max()) == 0.0  # two equal peaks: factor 0
+    c = torch.full((1, 1, 5, 5), 3.0, dtype=torch.float64)
+    assert torch.allclose(itti_normalize(c), torch.full_like(c, 125.0))
+    assert float(lin_rescale(torch.zeros(1, 1, 4, 4)).abs().max()) == 0.0
+
+
+def test_subchannel_grouping_invariant_to_affine_change():
+    layout = SubChannelLayout([0], [0], -1, -1, 1)
+    core = ProtoObjectCore(layout).double()
+    f = _scene(48, 56)[:, :1]
+    a = core(f)
+    b = core(3.7 * f + 2.5)
+    for ga, gb in zip(a.grouping, b.grouping):
+        assert torch.allclose(ga, gb, rtol=1e-9, atol=1e-9 * float(ga.abs().max()) + 1e-12)
+
+
+def test_uniform_image_gives_exact_zeros(model32, model64):
+    for m, dt in ((model32, torch.float32), (model64, torch.float64)):
+        out = m(torch.full((2, 3, 40, 50), 0.42, dtype=dt))
+        assert torch.isfinite(out.saliency).all()
+        assert float(out.saliency.abs().max()) == 0.0
+        assert all(float(v.abs().max()) == 0.0 for v in out.conspicuity.values())
+
+
+def test_outputs_contract(model64):
+    x = _scene()
+    out = model64(x)
+    h8, w8 = pyramid_sizes(64, 80)[7]
+    assert out.saliency.shape == (1, 1, h8, w8) and out.saliency.dtype == torch.float64
+    assert set(out.conspicuity) == {"intensity", "color", "orientation"}
+    total = sum(out.conspicuity.values())
+    assert torch.allclose(total, out.saliency, rtol=1e-12, atol=0)
+    assert float(out.saliency.min()) >= 0.0 and float(out.saliency.max()) <= 1000.0
+    assert len(out.grouping) == 10 and out.grouping[0].shape == (1, 3, 64, 80)
+
+
+def test_batch_equals_single_runs(model64):
+    xs = [_scene(seed=s) for s in range(3)]
+    batch = model64(torch.cat(xs))
+    for i, x in enumerate(xs):
+        single = model64(x)
+        assert torch.allclose(batch.saliency[i : i + 1], single.saliency, rtol=1e-10, atol=1e-10)
+
+
+def test_uint8_equals_float_and_any_float_range(model64):
+    x8 = (torch.rand(1, 3, 40, 48, generator=torch.Generator().manual_seed(3)) * 255).to(torch.uint8)
+    a = model64(x8).saliency
+    b = model64(x8.double() / 255.0).saliency
+    c = model64(x8.double() * 7.0 - 100.0).saliency  # global min-max normalisation: any range
+    assert torch.allclose(a, b, rtol=1e-10, atol=1e-10)
+    assert torch.allclose(a, c, rtol=1e-8, atol=1e-8)
+
+
+def test_float32_close_to_float64(model32, model64):
+    x = _scene(96, 128)
+    a = model64(x).saliency.double().flatten()
+    b = model32(x.float()).saliency.double().flatten()
+    cc = float(torch.corrcoef(torch.stack([a, b]))[0, 1])
+    assert cc >= 0.999
+
+
+def test_torchscript_equals_eager(model32):
+    scripted = torch.jit.script(model32)
+    x = _scene(64, 72, dtype=torch.float32)
+    a = model32(x)
+    b = scripted(x)
+    assert torch.equal(a.saliency, b.saliency)
+    assert all(torch.equal(a.conspicuity[k], b.conspicuity[k]) for k in a.conspicuity)
+
+
+@pytest.mark.parametrize("size", [(3, 3), (17, 5), (5, 17), (4, 9)])
+def test_small_and_odd_sizes(model32, size):
+    out = model32(torch.rand(1, 3, *size))
+    assert out.saliency.shape[-2:] == pyramid_sizes(*size)[7]
+    assert torch.isfinite(out.saliency).all()
+
+
+@pytest.mark.parametrize(
+    "bad, err, words",
+    [
+        (torch.rand(3, 16, 16), ValueError, "4-D"),
+        (torch.rand(1, 4, 16, 16), ValueError, "3 colour channels"),
+        (torch.rand(1, 1, 16, 16), ValueError, "3 colour channels"),
+        (torch.randint(0, 9, (1, 3, 16, 16), dtype=torch.int32), TypeError, "float or uint8"),
+        (torch.full((1, 3, 16, 16), float("nan")), ValueError, "finite"),
+        (torch.full((1, 3, 16, 16), float("inf")), ValueError, "finite"),
+        (torch.rand(0, 3, 16, 16), ValueError, "non-empty"),
+        (torch.rand(1, 3, 0, 16), ValueError, "non-empty"),
+        (torch.rand(1, 3, 2, 16), ValueError, ">= 3"),
+        (np.zeros((1, 3, 16, 16)), TypeError, "torch.Tensor"),
+    ],
+)
+def test_bad_input_errors(model32, bad, err, words):
+    with pytest.raises(err) as info:
+        model32(bad)
+    assert "x:" in str(info.value) and words in str(info.value)
+
+
+def test_create_model_config_handling():
+    assert "russell2014" in avsm_torch.list_models()
+    assert avsm_torch.list_models("russ*") == ["russell2014"]
+    with pytest.raises(ValueError, match="unknown key"):
+        avsm_torch.create_model("russell2014", no_such_key=1)
+    with pytest.raises(ValueError, match="unknown model"):
+        avsm_torch.create_model("nope")
+    with pytest.raises(ValueError, match="only 'replicate'"):
+        avsm_torch.create_model("russell2014", **{"cs.padding": "zero"})
+    m = avsm_torch.create_model("russell2014", **{"pyramid.levels": 9}, merge={"collapse_level": 6})
+    assert m.core.pyramid.levels == 9 and m.core.merge.collapse_level == 6
+    out = m(torch.rand(1, 3, 64, 64))
+    assert out.saliency.shape[-2:] == pyramid_sizes(64, 64)[5]
+    m = avsm_torch.create_model("russell2014", channels=["intensity"])
+    assert list(m(torch.rand(1, 3, 32, 32)).conspicuity) == ["intensity"]
+
+
+def test_yaml_travels_with_the_package():
+    """The zoo's YAML files are package data (avsm_torch.configs): they work from a wheel too."""
+    from importlib import resources
+    from pathlib import Path
+
+    packaged = resources.files("avsm_torch.configs").joinpath("russell2014.yaml").read_text()
+    checkout = Path(__file__).resolve().parents[1] / "configs" / "russell2014.yaml"
+    if checkout.exists():
+        assert packaged == checkout.read_text()
+    cfg = avsm_torch.get_config("russell2014")
+    assert cfg["pyramid"]["factor_half"] == 0.7071 and cfg["merge"]["collapse_level"] == 8
