@@ -518,3 +518,15 @@ def test_bad_input_errors_name_the_argument():
         SphericalArrayEncoder(ArrayGeometry.preset("em32"), 4, FS, radial_filter="wiener")
     with pytest.raises(TypeError, match="geometry"):
         SphericalArrayEncoder("em32", 4, FS)
+
+
+def test_peak_refinement_across_the_poles():
+    """Sources in the first/last colatitude row: the parabola uses the neighbour across the pole."""
+    rng = np.random.default_rng(12)
+    dirs = [(math.radians(20.0), math.radians(0.5)), (math.radians(200.0), math.radians(0.3)),
+            (math.radians(100.0), math.radians(179.2)), (0.0, 0.0)]
+    x = np.stack([ambix_plane_waves(7, [(a, c, band_spectrum(rng))]) for a, c in dirs])
+    bf = AudioBeamformer(7, FS, dtype=torch.float64)
+    grid, refined = errors_deg(bf(torch.tensor(x)), bf, dirs)
+    print(f"\n[poles ideal N=7] grid err deg {_fmt(grid)}  refined {_fmt(refined)}")
+    assert grid.max() <= 1.41 and refined.max() <= 0.05
