@@ -187,7 +187,6 @@ class SphericalArrayEncoder(nn.Module):
         ri = torch.view_as_real(spec).reshape(b, m, kk * 2)
         p = torch.matmul(pinv, ri).reshape(b, -1, kk, 2)  # (B, C, K, 2)
         a = torch.view_as_complex(p.contiguous()) * d  # (B, C, K)
-        full = torch.zeros(b, a.shape[1], t // 2 + 1, dtype=a.dtype, device=x.device)
-        full[:, :, k_lo:k_lo + kk] = a
+        full = torch.nn.functional.pad(a, (k_lo, t // 2 + 1 - k_lo - kk))  # zero outside the band
         return torch.fft.irfft(full, n=t, dim=-1)
 
