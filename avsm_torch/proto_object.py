@@ -102,10 +102,16 @@ class ProtoObjectCore(nn.Module):
         if len(layout.dog_maps) != len(layout.dog_channels):
             raise ValueError("layout: dog_maps and dog_channels must have the same length")
         r0 = float(zero_crossing_radius(dog_kernel(cs_zero_cross_radius, cs_surround_ratio, cs_halfsize_factor)))
+        # Only the input maps some sub-channel uses are processed; indices are remapped to them.
+        n_ori = len(orientations_deg) if layout.ori_map >= 0 else 0
+        used = sorted(set(list(layout.dog_maps) + ([layout.ori_map] if n_ori > 0 else [])))
+        if len(used) == 0:
+            raise ValueError("layout: expected at least one sub-channel, got none")
+        pos = {m: i for i, m in enumerate(used)}
         self.pyramid = ImagePyramid(levels, factor, resize_boundary, resize_variant)
         self.cs = CentreSurround(
-            layout.dog_maps,
-            layout.ori_map,
+            [pos[m] for m in layout.dog_maps],
+            pos[layout.ori_map] if n_ori > 0 else -1,
             orientations_deg,
             cs_zero_cross_radius,
             cs_surround_ratio,
@@ -119,13 +125,13 @@ class ProtoObjectCore(nn.Module):
         self.bo = BorderOwnership(orientations_deg, r0, r0, bo_vm_halfsize_factor, bo_scale_weight_base, bo_alpha, bo_w_opp)
         self.grouping = Grouping(orientations_deg, r0, r0, bo_vm_halfsize_factor, group_w_b)
         self.merge = AcrossScaleMerge(collapse_level)
-        n_ori = len(orientations_deg) if layout.ori_map >= 0 else 0
-        sources = list(layout.dog_maps) + [layout.ori_map] * n_ori
+        sources = [pos[m] for m in layout.dog_maps] + ([pos[layout.ori_map]] * n_ori if n_ori > 0 else [])
         channels = list(layout.dog_channels) + [layout.ori_channel] * n_ori
+        self.register_buffer("used_maps", torch.tensor(used, dtype=torch.long), persistent=False)
         self.register_buffer("sub_source", torch.tensor(sources, dtype=torch.long), persistent=False)
         self.register_buffer("sub_channel", torch.tensor(channels, dtype=torch.long), persistent=False)
         self.n_channels = int(layout.n_channels)
-        self.n_inputs = max(sources) + 1 if len(sources) > 0 else 0
+        self.n_inputs = max(used) + 1
         self.norm_m = float(norm_m)
         self.r0 = r0
 
@@ -134,6 +140,11 @@ class ProtoObjectCore(nn.Module):
         # resampling weights summing to 1, replicate padding). Removing each map's minimum
         # changes nothing analytically but makes a constant map exactly zero, so a uniform
         # frame or a silent audio map yields exactly zero instead of amplified rounding noise.
+        if maps.dim() != 4 or maps.shape[1] < self.n_inputs:
+            raise ValueError(
+                "maps: expected (B, U, H, W) with U >= " + str(self.n_inputs) + ", got shape " + str(list(maps.shape))
+            )
+        maps = maps.index_select(1, self.used_maps)
         maps = maps - maps.amin(dim=(-2, -1), keepdim=True)
         pyr = self.pyramid(maps)
         light: List[Tensor] = []

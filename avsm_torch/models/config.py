@@ -38,8 +38,12 @@ def config_dir() -> Path:
     return Path(__file__).resolve().parents[2] / "configs"
 
 
-def load_config(name: str) -> Dict[str, Any]:
-    """The YAML configuration of zoo model ``name`` as a nested dict."""
+def load_config(name: str, _seen: tuple = ()) -> Dict[str, Any]:
+    """The YAML configuration of zoo model ``name`` as a nested dict.
+
+    A file may start from another one with ``base: <name>``: the base is loaded first and the
+    file's own keys are deep-merged over it.
+    """
     path = config_dir() / f"{name}.yaml"
     if not path.is_file():
         raise ValueError(f"name: no configuration file for model {name!r} (looked for {path.name})")
@@ -47,7 +51,22 @@ def load_config(name: str) -> Dict[str, Any]:
         cfg = yaml.safe_load(fh)
     if not isinstance(cfg, dict):
         raise ValueError(f"{path.name}: expected a mapping at the top level, got {type(cfg).__name__}")
+    base = cfg.pop("base", None)
+    if base is not None:
+        if base in _seen or base == name:
+            raise ValueError(f"{path.name}: circular 'base' chain {list(_seen) + [name, base]}")
+        cfg = _deep_merge(load_config(base, _seen + (name,)), cfg)
     return cfg
+
+
+def _deep_merge(base: Dict[str, Any], top: Mapping[str, Any]) -> Dict[str, Any]:
+    out = copy.deepcopy(base)
+    for k, v in top.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = _deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
 
 
 def flatten(cfg: Mapping[str, Any], prefix: str = "") -> Dict[str, Any]:
