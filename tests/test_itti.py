@@ -263,6 +263,13 @@ def test_reduce_skew_and_energy_preservation():
         c = torch.full((2, 3, h, w), 0.7, dtype=torch.float64)
         for level in pyr(c, len(pyramid_sizes(h, w))):
             assert torch.allclose(level, torch.full_like(level, 0.7), atol=1e-15, rtol=0)
+    # the blockwise product used on long axes equals the single dense product
+    dense = DyadicPyramid()
+    dense.band_min = 10**9
+    for h, w in ((600, 257), (300, 1100)):
+        x = torch.rand(2, 3, h, w, dtype=torch.float64, generator=torch.Generator().manual_seed(h))
+        for a, b in zip(pyr(x, 4), dense(x, 4)):
+            assert torch.allclose(a, b, rtol=0, atol=1e-15)
     # small-side rules: n = 2 -> mean, n = 3 -> (1, 2, 1)/4
     x = torch.tensor([[[[1.0, 3.0, 7.0], [2.0, 4.0, 10.0]]]], dtype=torch.float64)  # 2 x 3
     y = pyr.reduce(x)

@@ -8,6 +8,8 @@
 """
 from __future__ import annotations
 
+from typing import List
+
 import torch
 from torch import Tensor, nn
 
@@ -40,25 +42,22 @@ class IttiFeatures(nn.Module):
         self.register_buffer("lum", torch.tensor(RGB2GRAY_WEIGHTS, dtype=torch.float64), persistent=False)
 
     def forward(self, x: Tensor) -> Tensor:
-        r = x[:, 0:1]
-        g = x[:, 1:2]
-        b = x[:, 2:3]
-        out = []
+        b, h, w = x.shape[0], x.shape[2], x.shape[3]
+        lum = self.lum.to(dtype=x.dtype, device=x.device)
+        parts: List[Tensor] = []
         if self.color:
-            m = torch.maximum(torch.maximum(r, g), b)
-            dark = m < self.color_threshold
-            zero = torch.zeros_like(m)
-            rc = torch.where(dark, zero, r)
-            gc = torch.where(dark, zero, g)
-            bc = torch.where(dark, zero, b)
-            valid = m > 0.0
-            den = torch.where(valid, m, torch.ones_like(m))
-            rg = torch.where(valid, (rc - gc) / den, zero)
-            by = torch.where(valid, (bc - torch.minimum(rc, gc)) / den, zero)
-            out.append(rg)
-            out.append(by)
+            m = x.amax(dim=1, keepdim=True)
+            keep = m >= self.color_threshold
+            if self.color_threshold <= 0.0:
+                keep = keep & (m > 0.0)
+            xm = x * keep.to(x.dtype)  # r = g = b = 0 below the threshold; m itself is kept
+            r = xm[:, 0:1]
+            g = xm[:, 1:2]
+            num = torch.cat([r - g, xm[:, 2:3] - torch.minimum(r, g)], dim=1)
+            parts.append(num / torch.where(keep, m, torch.ones_like(m)))  # 0 / 1 where masked or m = 0
         if self.intensity:
-            lum = self.lum.to(dtype=x.dtype, device=x.device)
-            i = r * lum[0] + g * lum[1] + b * lum[2]
-            out.append(i.clamp(0.0, 1.0))
-        return torch.cat(out, dim=1)
+            i = torch.matmul(lum.view(1, 3), x.reshape(b, 3, h * w)).view(b, 1, h, w)
+            parts.append(i.clamp(0.0, 1.0))
+        if len(parts) == 1:
+            return parts[0]
+        return torch.cat(parts, dim=1)

@@ -8,9 +8,8 @@ array are replaced by the full kernel mass (ITTI.md §5.1, §8.2):
 with ``A`` the sum of all taps.  Samples whose taps all fall inside keep the plain weighted sum
 (factor exactly 1).  This also works when the kernel is longer than the array.
 
-Two forms are provided: a strided convolution (pyramid REDUCE on large images) and a dense
-axis matrix (the normalisation's small level-5 maps), both with the border factors applied as a
-separate multiplication after the weighted sum, as the toolbox does.
+Each axis is a dense (n, n) correlation matrix plus a vector of border factors; on the CPU a dense
+product beats a 1-channel strided convolution even for 1411-pixel axes.
 
 Note: the taps are tensors, never Python float lists: under TorchScript ``torch.tensor(List[float])``
 and item assignment of a float round through float32.
@@ -20,10 +19,9 @@ from __future__ import annotations
 from typing import Tuple
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor
 
-__all__ = ["energy_factors", "axis_filter_matrix", "filter_axis_conv"]
+__all__ = ["energy_factors", "axis_filter_matrix"]
 
 
 def energy_factors(n: int, taps: Tensor) -> Tensor:
@@ -62,25 +60,3 @@ def axis_filter_matrix(n: int, taps: Tensor) -> Tuple[Tensor, Tensor]:
     valid = (off >= 0) & (off < k)
     a = torch.where(valid, taps[off.clamp(0, k - 1)], torch.zeros((n, n), dtype=taps.dtype, device=dev))
     return a, energy_factors(n, taps)
-
-
-def filter_axis_conv(x: Tensor, weight: Tensor, factors: Tensor, dim: int, stride: int) -> Tensor:
-    """Zero-padded correlation of (N, 1, H, W) along ``dim`` (-2 or -1), kept at every ``stride``-th
-    sample from 0 (``n // stride`` samples when ``stride`` is 2), times the border ``factors``.
-
-    Args:
-        x: (N, 1, H, W) maps.
-        weight: 1-D correlation taps (K,) in ``x``'s dtype and device.
-        factors: border factors at the kept samples, (n_out,).
-        dim: -2 (rows, vertical filtering) or -1 (columns, horizontal filtering).
-        stride: 1 (same size) or 2 (REDUCE decimation).
-    """
-    k = weight.shape[0]
-    r = (k - 1) // 2
-    n = x.shape[dim]
-    n_out = n // stride if stride > 1 else n
-    if dim == -2:
-        y = F.conv2d(x, weight.view(1, 1, k, 1), stride=(stride, 1), padding=(r, 0))
-        return y[:, :, :n_out, :] * factors.view(-1, 1)
-    y = F.conv2d(x, weight.view(1, 1, 1, k), stride=(1, stride), padding=(0, r))
-    return y[:, :, :, :n_out] * factors

@@ -185,12 +185,11 @@ class Itti1998(nn.Module):
         elif x.dtype != torch.float32 and x.dtype != torch.float64:
             raise TypeError("x: expected dtype float32, float64 or uint8, got " + str(x.dtype))
         else:
-            if not bool(torch.isfinite(x).all()):
-                raise ValueError("x: expected finite values, got NaN or inf")
-            if bool((x < 0.0).any()) or bool((x > 1.0).any()):
-                raise ValueError(
-                    "x: expected values in [0, 1], got range [" + str(float(x.min())) + ", " + str(float(x.max())) + "]"
-                )
+            lo, hi = torch.aminmax(x)  # one pass; NaN propagates, inf falls outside [0, 1]
+            if not (bool(lo >= 0.0) and bool(hi <= 1.0)):
+                if not bool(torch.isfinite(x).all()):
+                    raise ValueError("x: expected finite values, got NaN or inf")
+                raise ValueError("x: expected values in [0, 1], got range [" + str(float(lo)) + ", " + str(float(hi)) + "]")
         h, w = x.shape[2], x.shape[3]
         n_levels = len(pyramid_sizes(h, w))
         if n_levels < self.min_levels_needed:

@@ -91,33 +91,38 @@ class IterativeNormalization(nn.Module):
         inh = gaussian_taps(self.c_inh / (s_i * math.sqrt(2.0 * math.pi)), s_i, q)
         return ex, inh
 
-    def _operators(self, h: int, w: int, x: Tensor) -> Tuple[Tensor, Tensor, Tensor, Tensor]:
-        """Row matrices (2, h, h), row factors (2, h, 1), column matrices^T (2, w, w), column factors (2, 1, w)."""
+    def _operators(self, h: int, w: int, x: Tensor) -> Tuple[Tensor, Tensor, Tensor]:
+        """Row matrix [G_e; G_i] (2h, h) and column matrices G_e^T, G_i^T (w, w), border factors folded in."""
         key = str(h) + "_" + str(w) + "|" + str(x.dtype) + "|" + str(x.device)
-        if key + "a" not in self._cache:
+        if key + "r" not in self._cache:
             ex, inh = self.kernels(h, w)
             ae_h, fe_h = axis_filter_matrix(h, ex)
             ai_h, fi_h = axis_filter_matrix(h, inh)
             ae_w, fe_w = axis_filter_matrix(w, ex)
             ai_w, fi_w = axis_filter_matrix(w, inh)
-            self._cache[key + "a"] = torch.stack([ae_h, ai_h]).to(dtype=x.dtype, device=x.device)
-            self._cache[key + "b"] = torch.stack([fe_h, fi_h]).view(2, h, 1).to(dtype=x.dtype, device=x.device)
-            self._cache[key + "c"] = torch.stack([ae_w.t(), ai_w.t()]).to(dtype=x.dtype, device=x.device)
-            self._cache[key + "d"] = torch.stack([fe_w, fi_w]).view(2, 1, w).to(dtype=x.dtype, device=x.device)
-        return self._cache[key + "a"], self._cache[key + "b"], self._cache[key + "c"], self._cache[key + "d"]
+            rows = torch.cat([ae_h * fe_h.unsqueeze(1), ai_h * fi_h.unsqueeze(1)], dim=0)
+            self._cache[key + "r"] = rows.to(dtype=x.dtype, device=x.device)
+            self._cache[key + "e"] = (ae_w * fe_w.unsqueeze(1)).t().contiguous().to(dtype=x.dtype, device=x.device)
+            self._cache[key + "i"] = (ai_w * fi_w.unsqueeze(1)).t().contiguous().to(dtype=x.dtype, device=x.device)
+        return self._cache[key + "r"], self._cache[key + "e"], self._cache[key + "i"]
 
     def forward(self, x: Tensor, lo: float, hi: float) -> Tensor:
         b, c, h, w = x.shape[0], x.shape[1], x.shape[2], x.shape[3]
         m = range_rescale(x.clamp(min=0.0), lo, hi)
         if self.num_iter == 0:
             return m
-        a_h, f_h, a_wt, f_w = self._operators(h, w, x)
-        m = m.reshape(b * c, 1, h, w)
+        rows, cols_e, cols_i = self._operators(h, w, x)
+        n = b * c
+        # (h, n, w) layout: the row filtering is one (2h, h) @ (h, n·w) product and each column
+        # filtering one (h·n, w) @ (w, w) product, with no copies inside the loop.
+        mt = m.reshape(n, h, w).permute(1, 0, 2).contiguous()
         for _ in range(self.num_iter):
-            ej = torch.matmul(torch.matmul(a_h, m), a_wt) * f_h * f_w  # (N, 2, h, w): excitation, inhibition
-            g = self.global_inh * m.amax(dim=(-2, -1), keepdim=True)
-            m = (m + ej[:, 0:1] - ej[:, 1:2] - g).clamp(min=0.0)
-        return m.reshape(b, c, h, w)
+            r = torch.mm(rows, mt.view(h, n * w)).view(2, h * n, w)
+            e = torch.mm(r[0], cols_e).view(h, n, w)
+            j = torch.mm(r[1], cols_i).view(h, n, w)
+            g = self.global_inh * mt.amax(dim=(0, 2), keepdim=True)
+            mt = (mt + e - j - g).clamp(min=0.0)
+        return mt.permute(1, 0, 2).reshape(b, c, h, w)
 
 
 class LocalMaxNormalization(nn.Module):
