@@ -21,6 +21,7 @@ __all__ = [
     "CONTOUR_LEVEL",
     "add_model_options",
     "map_level",
+    "peak_of",
     "parse_size",
     "check_model_name",
     "resolve_device",
@@ -143,12 +144,16 @@ def save_image(path: Path, image: np.ndarray) -> Path:
     return save_image_atomic(path, image)
 
 
-def _peak(sal: np.ndarray, size: Tuple[int, int]) -> Dict[str, Any]:
-    """Peak of the native map, with its location in input pixels.
+def peak_of(sal: np.ndarray, size: Tuple[int, int]) -> Dict[str, Any]:
+    """Peak of the native map and its location in input pixels (pixel centres at integers).
 
-    The native cell (row i, column j) of an h×w map covering an H×W input is centred at
-    ``x = (j + 0.5)·W/w − 0.5``, ``y = (i + 0.5)·H/h − 0.5`` (pixel centres at integers: the
-    coordinate mapping of ``imresize``). Ties go to the first cell in row-major order.
+    The location is where the peak cell lands on the heat map and the overlay, which stretch
+    the map evenly over the input (cubic size form of Z, ALGORITHM.md §10): the cell (i, j) of
+    an h×w map on an H×W input is centred at ``x = (j + 0.5)·W/w - 0.5``,
+    ``y = (i + 0.5)·H/h - 0.5``. Ties go to the first cell in row-major order.
+
+    Returns:
+        ``value``, ``map_row``, ``map_col``, ``x``, ``y``.
     """
     h, w = sal.shape
     H, W = size
@@ -157,8 +162,8 @@ def _peak(sal: np.ndarray, size: Tuple[int, int]) -> Dict[str, Any]:
         "value": float(sal[i, j]),
         "map_row": int(i),
         "map_col": int(j),
-        "x": round((j + 0.5) * W / w - 0.5, 2),
-        "y": round((i + 0.5) * H / h - 0.5, 2),
+        "x": round(float((j + 0.5) * W / w - 0.5), 2),
+        "y": round(float((i + 0.5) * H / h - 0.5), 2),
     }
 
 
@@ -229,7 +234,7 @@ def analyse(
     over_path = save_image(out_dir / "overlay.png", over)
     t_write = time.perf_counter() - t0
 
-    peak = _peak(sal, (H, W))
+    peak = peak_of(sal, (H, W))
     lo, hi = float(sal.min()), float(sal.max())
     # share of the native map above the level, as ALGORITHM.md §10 thresholds it
     unit = (sal - lo) / (hi - lo) if hi > lo else np.zeros_like(sal)

@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as e:
         if path.is_dir():
             raise common.CLIError(f"PATH: '{path}' is a folder, expected an image file") from None
-        raise common.CLIError(f"PATH: cannot read '{path}' as an image: {str(e).removeprefix('path: ')}") from None
+        raise common.CLIError("PATH: " + str(e).removeprefix("path: ")) from None
     t_read = time.perf_counter() - t0
     out_dir = Path(args.out) if args.out is not None else Path("avsm_out") / path.stem
     common.prepare_out_dir(out_dir)

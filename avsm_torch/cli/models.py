@@ -31,5 +31,5 @@ def run(args: argparse.Namespace) -> int:
     names = list_models()
     width = max((len(n) for n in names), default=0)
     for n in names:
-        print(f"{n:<{width}}  {describe(n)}")
+        print(f"{n:<{width}}  {describe(n) or '(no description in its configuration)'}")
     return 0
