@@ -2,22 +2,43 @@
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Dict, List, Sequence, Tuple
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from .filters import gabor_kernel, pad_kernels
+from .filters import gabor_kernel
 
 __all__ = ["EdgeEnergy"]
+
+
+class _SameShapeGabors(nn.Module):
+    """Even/odd Gabors of one kernel shape: (N, 1, H, W) -> energies (N, n, H, W)."""
+
+    def __init__(self, even: List[np.ndarray], odd: List[np.ndarray]) -> None:
+        super().__init__()
+        bank = torch.from_numpy(np.stack(even + odd))[:, None].clone()
+        self.register_buffer("weight", bank, persistent=False)
+        self.n = len(even)
+        self.pad_h = int(bank.shape[2]) // 2
+        self.pad_w = int(bank.shape[3]) // 2
+
+    def forward(self, x: Tensor) -> Tensor:
+        x = F.pad(x, [self.pad_w, self.pad_w, self.pad_h, self.pad_h], mode="replicate")
+        r = F.conv2d(x, self.weight.to(x.dtype))
+        e = r[:, : self.n]
+        o = r[:, self.n :]
+        return torch.sqrt(e * e + o * o)
 
 
 class EdgeEnergy(nn.Module):
     """C_o = sqrt(E_o² + O_o²) with E/O the even/odd Gabor correlations (replicate padding).
 
-    All 2·n_orient kernels run as output channels of one correlation; every map of the input
-    is folded into the batch, so one call serves every sub-channel of a level.
+    Kernels of the same shape (11×19 for 0°, 19×11 for 90°, 15×15 for 45° and 135°) share one
+    correlation, with every input map folded into the batch and the kernels as output channels,
+    so one call per shape serves every sub-channel of a level.
 
     Args:
         orientations_deg: edge orientations θ_o in order (0, 45, 90, 135).
@@ -38,18 +59,26 @@ class EdgeEnergy(nn.Module):
     ) -> None:
         super().__init__()
         sigma = sigma_factor * wavelength
-        even = [gabor_kernel(math.radians(t), wavelength, sigma, gamma, "even", nstds) for t in orientations_deg]
-        odd = [gabor_kernel(math.radians(t), wavelength, sigma, gamma, "odd", nstds) for t in orientations_deg]
-        bank = pad_kernels(even + odd)
-        self.register_buffer("weight", torch.from_numpy(bank)[:, None].clone(), persistent=False)
-        self.n_orient = len(even)
-        self.pad_h = bank.shape[1] // 2
-        self.pad_w = bank.shape[2] // 2
+        groups: Dict[Tuple[int, int], List[int]] = {}
+        kernels = []
+        for o, t in enumerate(orientations_deg):
+            even = gabor_kernel(math.radians(t), wavelength, sigma, gamma, "even", nstds)
+            odd = gabor_kernel(math.radians(t), wavelength, sigma, gamma, "odd", nstds)
+            kernels.append((even, odd))
+            groups.setdefault(even.shape, []).append(o)
+        self.n_orient = len(kernels)
+        members = list(groups.values())
+        self.banks = nn.ModuleList(
+            [_SameShapeGabors([kernels[o][0] for o in m], [kernels[o][1] for o in m]) for m in members]
+        )
+        order = [o for m in members for o in m]
+        self.register_buffer("order", torch.tensor([order.index(o) for o in range(self.n_orient)]), persistent=False)
 
     def forward(self, p: Tensor) -> Tensor:
         b, u, h, w = p.shape[0], p.shape[1], p.shape[2], p.shape[3]
-        x = F.pad(p.reshape(b * u, 1, h, w), [self.pad_w, self.pad_w, self.pad_h, self.pad_h], mode="replicate")
-        r = F.conv2d(x, self.weight.to(p.dtype))
-        e = r[:, : self.n_orient]
-        o = r[:, self.n_orient :]
-        return torch.sqrt(e * e + o * o).reshape(b, u, self.n_orient, h, w)
+        x = p.reshape(b * u, 1, h, w)
+        parts: List[Tensor] = []
+        for bank in self.banks:
+            parts.append(bank(x))
+        c = torch.cat(parts, 1).index_select(1, self.order)
+        return c.reshape(b, u, self.n_orient, h, w)

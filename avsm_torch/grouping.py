@@ -6,15 +6,15 @@ are correlated with the same kernel, so the term is one valid correlation of
 ``pad_rep(E) − pad_const(I, max I)``; all terms of all sub-channels run as one grouped conv.
 
 Fast path (float32, large levels): away from the border every term is a correlation of a
-non-negative input with a non-negative kernel, so its rectification is a no-op there and the
-2·n_orient terms may be summed before the inverse FFT (one inverse transform per sub-channel).
-Only the band of width R (the kernel radius) along the border, where the padding enters, is
-computed exactly per term with its own rectification.
+non-negative input (the winner's |Δ|) with a non-negative kernel, so its rectification is a
+no-op there and the 2·n_orient terms may be summed in the frequency domain (one inverse FFT
+per sub-channel). Only the band of width R (the kernel radius) along the border, where the
+padding enters, is computed exactly per term, with its own rectification.
 """
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import List, Sequence
 
 import torch
 import torch.nn.functional as F
@@ -77,13 +77,30 @@ class Grouping(nn.Module):
         g = F.conv2d(x, self.weight.to(x.dtype), groups=x.shape[1])
         return torch.relu(g).sum(dim=1)
 
-    def _fast(self, x: Tensor, h: int, w: int) -> Tensor:
+    def _terms(self, bp: Tensor, bm: Tensor, pos: Tensor, neg: Tensor, c: Tensor, pad: List[int]) -> Tensor:
+        """Rectified sum of the terms on (a part of) the level: pad_rep(E) − pad_const(I, c), correlated."""
+        b, s, n, h, w = bp.shape[0], bp.shape[1], bp.shape[2], bp.shape[3], bp.shape[4]
+        zero = torch.zeros_like(bp)
+        exc = torch.cat([torch.where(pos, bp, zero), torch.where(neg, bm, zero)], 2).reshape(b * s, 2 * n, h, w)
+        inh = (self.w_b * torch.cat([torch.where(pos, bm, zero), torch.where(neg, bp, zero)], 2)).reshape(b * s, 2 * n, h, w)
+        border = F.pad(torch.zeros(1, 1, h, w, dtype=bp.dtype, device=bp.device), pad, value=1.0)
+        return self._exact(F.pad(exc, pad, mode="replicate") - (F.pad(inh, pad) + c * border))
+
+    def _fast(self, bp: Tensor, bm: Tensor, delta: Tensor, pos: Tensor, neg: Tensor, c: Tensor) -> Tensor:
+        b, s, n, h, w = bp.shape[0], bp.shape[1], bp.shape[2], bp.shape[3], bp.shape[4]
         p = self.pad
-        g = torch.relu(self.spectral(x))
-        g[:, :p, :] = self._exact(x[:, :, : 3 * p, :])
-        g[:, h - p :, :] = self._exact(x[:, :, h - p :, :])
-        g[:, :, :p] = self._exact(x[:, :, :, : 3 * p])
-        g[:, :, w - p :] = self._exact(x[:, :, :, w - p :])
+        q = 2 * p
+        zero = torch.zeros_like(delta)
+        planes = torch.cat([torch.where(pos, delta, zero), torch.where(neg, -delta, zero)], 2)
+        g = torch.relu(self.spectral(F.pad(planes.reshape(b * s, 2 * n, h, w), [p, p, p, p])))
+        top = self._terms(bp[..., :q, :], bm[..., :q, :], pos[..., :q, :], neg[..., :q, :], c, [p, p, p, 0])
+        bottom = self._terms(bp[..., h - q :, :], bm[..., h - q :, :], pos[..., h - q :, :], neg[..., h - q :, :], c, [p, p, 0, p])
+        left = self._terms(bp[..., :q], bm[..., :q], pos[..., :q], neg[..., :q], c, [p, 0, p, p])
+        right = self._terms(bp[..., w - q :], bm[..., w - q :], pos[..., w - q :], neg[..., w - q :], c, [0, p, p, p])
+        g[:, :p, :] = top
+        g[:, h - p :, :] = bottom
+        g[:, :, :p] = left
+        g[:, :, w - p :] = right
         return g
 
     def forward(self, bp: Tensor, bm: Tensor) -> Tensor:
@@ -92,14 +109,15 @@ class Grouping(nn.Module):
         winner = delta.abs().argmax(dim=2, keepdim=True)  # ties → lowest orientation index
         orient = torch.arange(n, device=bp.device).view(1, 1, n, 1, 1)
         won = orient == winner
-        pos = (won & (delta > 0)).to(bp.dtype)
-        neg = (won & (delta < 0)).to(bp.dtype)
-        exc = torch.cat([pos * bp, neg * bm], 2).reshape(b * s, 2 * n, h, w)
-        inh = (self.w_b * torch.cat([pos * bm, neg * bp], 2)).reshape(b * s, 2 * n, h, w)
-        c = inh.amax(dim=(-2, -1), keepdim=True)
-        p = self.pad
-        pad = [p, p, p, p]
-        border = F.pad(torch.zeros(1, 1, h, w, dtype=bp.dtype, device=bp.device), pad, value=1.0)
-        x = F.pad(exc, pad, mode="replicate") - (F.pad(inh, pad) + c * border)
-        g = self._fast(x, h, w) if self._use_fft(x, h, w) else self._exact(x)
+        pos = won & (delta > 0)
+        neg = won & (delta < 0)
+        # Constant padding value of each inhibitory map: its maximum over the whole level.
+        zero = torch.zeros_like(bp)
+        c = self.w_b * torch.cat([torch.where(pos, bm, zero), torch.where(neg, bp, zero)], 2)
+        c = c.reshape(b * s, 2 * n, h, w).amax(dim=(-2, -1), keepdim=True)
+        if self._use_fft(bp, h, w):
+            g = self._fast(bp, bm, delta, pos, neg, c)
+        else:
+            p = self.pad
+            g = self._terms(bp, bm, pos, neg, c, [p, p, p, p])
         return g.reshape(b, s, h, w)
