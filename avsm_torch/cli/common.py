@@ -119,12 +119,16 @@ def build_model(name: str, dtype: str, device: "Any") -> Tuple["Any", Dict[str, 
     from ..models import create_model, get_config
 
     check_model_name(name)
-    cfg = get_config(name)
-    if "dtype" in cfg:
-        model = create_model(name, dtype=dtype)
-    else:
-        model = create_model(name).to(getattr(torch, dtype))
-    return model.to(device).eval(), cfg
+    try:
+        cfg = get_config(name)
+        if "dtype" in cfg:
+            model = create_model(name, dtype=dtype)
+        else:
+            model = create_model(name).to(getattr(torch, dtype))
+        model = model.to(device).eval()
+    except (ImportError, ValueError, TypeError, KeyError, OSError, RuntimeError) as e:
+        raise CLIError(f"--model {name}: the model could not be built ({type(e).__name__}: {e})") from None
+    return model, cfg
 
 
 def prepare_out_dir(out_dir: Path) -> Path:
