@@ -127,6 +127,16 @@ def _texture(h: int, w: int, seed: int, grey: bool = False) -> torch.Tensor:
     return x.expand(1, 3, h, w).contiguous() if grey else x
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _one_thread():
+    """Single-threaded: these small maps gain nothing from threads, and one thread keeps the
+    module's run time steady on a loaded CI machine."""
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(old)
+
+
 @pytest.fixture(scope="module")
 def model() -> Itti1998:
     return Itti1998()
@@ -312,7 +322,8 @@ def test_iterative_normalisation_constant_gain_and_homogeneity():
         masses = []
         for c, frac in ((0.5, 0.02), (1.5, 0.25)):
             s = frac * z
-            hw = min(int(np.floor(s * np.sqrt(-2 * np.log(0.01)))), q) if q > 0 else int(np.floor(s * np.sqrt(-2 * np.log(0.01))))
+            hw = int(np.floor(s * np.sqrt(-2 * np.log(0.01))))
+            hw = min(hw, q) if q > 0 else hw
             t = np.arange(-hw, hw + 1)
             masses.append((c / (s * np.sqrt(2 * np.pi)) * np.exp(-t**2 / (2 * s * s))).sum() ** 2)
         gain = max(0.98 + masses[0] - masses[1], 0.0)

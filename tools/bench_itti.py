@@ -68,7 +68,11 @@ def run(threads: int = 2) -> None:
             warnings.simplefilter("ignore")
             scripted = torch.jit.script(model)
         ref_s, ref_what = _reference_seconds()
-        print(f"itti1998 @ {H}x{W}, {threads} CPU thread(s), torch {torch.__version__}")
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+        print(
+            f"itti1998 @ {H}x{W}, {threads} CPU thread(s) of {os.cpu_count()}, torch {torch.__version__}, "
+            f"load average {load:.1f} (wall times are only meaningful on an idle machine)"
+        )
         rows = []
         with torch.inference_mode():
             rows.append(("float32 eager, batch 1",) + _time(lambda: model(x32), 30))
@@ -77,12 +81,15 @@ def run(threads: int = 2) -> None:
             med8, min8 = _time(lambda: model(x8), 5, warmup=1)
             rows.append(("float32 eager, batch 8 (per frame)", med8 / 8, min8 / 8))
         for name, med, best in rows:
-            line = f"  {name:36s} {med:8.2f} ms/frame (median; min {best:.2f})"
+            line = f"  {name:36s} {med:8.2f} ms/frame median, {best:8.2f} best"
             if ref_s is not None:
-                line += f"   {ref_s * 1e3 / med:6.1f}x faster than the toolbox"
+                line += f"   toolbox/ours = {ref_s * 1e3 / med:6.1f}x (median), {ref_s * 1e3 / best:6.1f}x (best)"
             print(line)
         if ref_s is not None:
-            print(f"  reference: SaliencyToolbox makeSaliencyMap {ref_s * 1e3:.0f} ms/frame ({ref_what}, 2-core machine)")
+            print(
+                f"  reference: SaliencyToolbox makeSaliencyMap {ref_s * 1e3:.0f} ms/frame "
+                f"({ref_what}, 2-core machine)"
+            )
         else:
             print(f"  reference: unavailable ({ref_what})")
     finally:

@@ -1,9 +1,11 @@
 """The Itti–Koch–Niebur 1998 baseline as D. Walther's SaliencyToolbox computes it by default (ITTI.md).
 
 Example:
+    >>> import torch
     >>> from avsm_torch.itti import Itti1998
     >>> out = Itti1998()(torch.rand(2, 3, 480, 640))
     >>> out.saliency.shape, out.conspicuity["color"].shape
+    (torch.Size([2, 1, 30, 40]), torch.Size([2, 1, 30, 40]))
 """
 from .center_surround import CenterSurround, attenuation_width, cs_pairs
 from .features import IttiFeatures

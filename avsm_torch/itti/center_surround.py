@@ -19,13 +19,13 @@ from ..resize import MatlabResize
 __all__ = ["cs_pairs", "attenuation_width", "CenterSurround"]
 
 
-def cs_pairs(center_levels: Sequence[int], deltas: Sequence[int], n_levels: int) -> List[Tuple[int, int]]:
+def cs_pairs(center_levels: List[int], deltas: List[int], n_levels: int) -> List[Tuple[int, int]]:
     """The (c, s) pairs with ``s <= n_levels``, in the toolbox's order (c outer, δ inner)."""
     out: List[Tuple[int, int]] = []
     for c in center_levels:
         for d in deltas:
             if c + d <= n_levels:
-                out.append((int(c), int(c + d)))
+                out.append((c, c + d))
     return out
 
 
@@ -69,12 +69,8 @@ class CenterSurround(nn.Module):
 
     @torch.jit.export
     def pairs(self, n_levels: int) -> List[Tuple[int, int]]:
-        out: List[Tuple[int, int]] = []
-        for c in self.center_levels:
-            for d in self.deltas:
-                if c + d <= n_levels:
-                    out.append((c, c + d))
-        return out
+        """The valid (c, s) pairs for an image with ``n_levels`` pyramid levels."""
+        return cs_pairs(self.center_levels, self.deltas, n_levels)
 
     def _ramps(self, h: int, w: int, x: Tensor) -> Tuple[Tensor, Tensor]:
         key = str(h) + "_" + str(w) + "|" + str(x.dtype) + "|" + str(x.device)

@@ -8,8 +8,8 @@ array are replaced by the full kernel mass (ITTI.md §5.1, §8.2):
 with ``A`` the sum of all taps.  Samples whose taps all fall inside keep the plain weighted sum
 (factor exactly 1).  This also works when the kernel is longer than the array.
 
-Each axis is a dense (n, n) correlation matrix plus a vector of border factors; on the CPU a dense
-product beats a 1-channel strided convolution even for 1411-pixel axes.
+Each axis is a dense (n, n) correlation matrix plus a vector of border factors: the normalisation
+applies it to the small level-5 maps, and the pyramid's REDUCE uses its even rows.
 
 Note: the taps are tensors, never Python float lists: under TorchScript ``torch.tensor(List[float])``
 and item assignment of a float round through float32.

@@ -11,7 +11,7 @@ values Octave 7.3 produced are applied as recorded constants (ITTI.md §6.3, man
 from __future__ import annotations
 
 import math
-from typing import Dict, List, Sequence, Tuple
+from typing import Dict, Sequence, Tuple
 
 import torch
 import torch.nn.functional as F
@@ -138,7 +138,9 @@ class GaborOrientation(nn.Module):
         if int(size) < 1 or int(size) != size:
             raise ValueError(f"gabor_size: expected a positive integer, got {size!r}")
         if len(angles) < 1 or len(phases) < 1:
-            raise ValueError(f"orientations, gabor_phases: expected non-empty lists, got {list(angles)} and {list(phases)}")
+            raise ValueError(
+                f"orientations, gabor_phases: expected non-empty lists, got {list(angles)} and {list(phases)}"
+            )
         self.n_angles = len(angles)
         self.n_phases = len(phases)
         self.half = int(size) // 2
@@ -195,8 +197,10 @@ class GaborOrientation(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         b, h, w = x.shape[0], x.shape[2], x.shape[3]
-        weight = self.weight.to(dtype=x.dtype, device=x.device)
-        y = F.conv2d(x, weight, padding=self.half)
+        wkey = "w|" + str(x.dtype) + "|" + str(x.device)
+        if wkey not in self._cache:
+            self._cache[wkey] = self.weight.to(dtype=x.dtype, device=x.device)
+        y = F.conv2d(x, self._cache[wkey], padding=self.half)
         if self.border == "toolbox":
             y = y * self._border_map(h, w, x)
         y = y.abs().view(b, self.n_angles, self.n_phases, h, w)

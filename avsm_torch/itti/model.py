@@ -9,6 +9,7 @@ centre-surround pairs are looped over.
 """
 from __future__ import annotations
 
+import inspect
 from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import torch
@@ -110,7 +111,9 @@ class Itti1998(nn.Module):
         if ori_compute_mode != "efficient":
             raise ValueError(f"ori_compute_mode: expected 'efficient', got {ori_compute_mode!r}")
         if exclusion_mask is not None:
-            raise ValueError(f"exclusion_mask: expected None (no mask; masks are not implemented), got {exclusion_mask!r}")
+            raise ValueError(
+                f"exclusion_mask: expected None (no mask; masks are not implemented), got {exclusion_mask!r}"
+            )
         if gabor_border not in BORDERS:
             raise ValueError(f"gabor_border: expected one of {BORDERS}, got {gabor_border!r}")
         if not 0.0 <= float(color_threshold) <= 1.0:
@@ -177,7 +180,9 @@ class Itti1998(nn.Module):
         if x.dim() != 4:
             raise ValueError("x: expected a tensor of shape (B, 3, H, W), got shape " + str(list(x.shape)))
         if x.shape[1] != 3:
-            raise ValueError("x: expected 3 (RGB) channels in dim 1, got " + str(x.shape[1]) + " (shape " + str(list(x.shape)) + ")")
+            raise ValueError(
+                "x: expected 3 (RGB) channels in dim 1, got " + str(x.shape[1]) + " (shape " + str(list(x.shape)) + ")"
+            )
         if x.shape[0] < 1:
             raise ValueError("x: expected a batch of at least one image, got shape " + str(list(x.shape)))
         if x.dtype == torch.uint8:
@@ -189,7 +194,9 @@ class Itti1998(nn.Module):
             if not (bool(lo >= 0.0) and bool(hi <= 1.0)):
                 if not bool(torch.isfinite(x).all()):
                     raise ValueError("x: expected finite values, got NaN or inf")
-                raise ValueError("x: expected values in [0, 1], got range [" + str(float(lo)) + ", " + str(float(hi)) + "]")
+                raise ValueError(
+                    "x: expected values in [0, 1], got range [" + str(float(lo)) + ", " + str(float(hi)) + "]"
+                )
         h, w = x.shape[2], x.shape[3]
         n_levels = len(pyramid_sizes(h, w))
         if n_levels < self.min_levels_needed:
@@ -232,7 +239,8 @@ class Itti1998(nn.Module):
 
         fmraw = self.center_surround(levels, self.min_level, n_levels, out_h, out_w)  # (B, S, P, h, w)
         b, s, n_pairs = fmraw.shape[0], fmraw.shape[1], fmraw.shape[2]
-        fm = self._normalize(fmraw.reshape(b, s * n_pairs, out_h, out_w), 0.0, 10.0).reshape(b, s, n_pairs, out_h, out_w)
+        fm = self._normalize(fmraw.reshape(b, s * n_pairs, out_h, out_w), 0.0, 10.0)
+        fm = fm.reshape(b, s, n_pairs, out_h, out_w)
         acc = fm[:, :, 0]
         for p in range(1, n_pairs):
             acc = acc + fm[:, :, p]
@@ -274,16 +282,12 @@ class Itti1998(nn.Module):
         return st
 
 
-_SIGNATURE_KEYS = (
-    "features", "weights", "pyramid_type", "min_level", "max_level", "min_delta", "max_delta", "map_level",
-    "normtype", "num_iter", "gabor_period", "gabor_sigma", "gabor_elongation", "gabor_size", "gabor_phases",
-    "orientations", "ori_compute_mode", "color_threshold", "exclusion_mask", "gabor_border",
-)
+_CONFIG_KEYS = tuple(p for p in inspect.signature(Itti1998.__init__).parameters if p != "self")
 
 
 def build_itti1998(**cfg: Any) -> Itti1998:
     """Build :class:`Itti1998` from a config mapping (configs/itti1998.yaml); unknown keys raise ValueError."""
-    unknown = [k for k in cfg if k not in _SIGNATURE_KEYS]
+    unknown = [k for k in cfg if k not in _CONFIG_KEYS]
     if unknown:
-        raise ValueError(f"itti1998 config: unknown key(s) {unknown}; expected keys from {list(_SIGNATURE_KEYS)}")
+        raise ValueError(f"itti1998 config: unknown key(s) {unknown}; expected keys from {list(_CONFIG_KEYS)}")
     return Itti1998(**cfg)

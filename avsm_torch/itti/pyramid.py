@@ -16,7 +16,15 @@ from torch import Tensor, nn
 
 from .filtering import energy_factors
 
-__all__ = ["TOOLBOX_REDUCE_KERNEL", "BAND_MIN", "BLOCK", "pyramid_sizes", "reduce_matrix", "banded_blocks", "DyadicPyramid"]
+__all__ = [
+    "TOOLBOX_REDUCE_KERNEL",
+    "BAND_MIN",
+    "BLOCK",
+    "pyramid_sizes",
+    "reduce_matrix",
+    "banded_blocks",
+    "DyadicPyramid",
+]
 
 #: The toolbox's convolution kernel (applied by true convolution, i.e. flipped).
 TOOLBOX_REDUCE_KERNEL: Tuple[float, ...] = (1.0, 5.0, 10.0, 10.0, 5.0, 1.0, 1.0)
