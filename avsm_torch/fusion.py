@@ -8,13 +8,14 @@ Every conspicuity map CM_X is rescaled with R = Lin_[0,1] (per image), then
     AVSM2 = ½ [R(VSM) + R(CM_A)]
     AVSM3 = R(VSM) + R(CM_A) + R(VSM)·R(CM_A)    (then R, with ``avsm3_rescale``)
 
-Absent channels. A channel whose conspicuity map is identically zero for an image (no audio
-given, a silent or constant audio frame, no motion) carries no information. With
+Absent audio. When the auditory conspicuity map is identically zero for an image (no audio
+given, or a silent or constant audio frame) the audio carries no information. With
 ``absent="renormalize"`` (default) its weight is dropped and the remaining weights are
-renormalised to sum 1, per image: AVSM1 then *equals* the visual combination VSM when the
-audio is silent, and AVSM2/AVSM3 equal R(VSM) — the seed's "falls back to the visual
-channels". With ``absent="zero"`` the printed formulas are used literally (the map keeps its
-weight and contributes 0).
+renormalised to sum 1, per image: AVSM1 then *equals* the visual combination VSM, and
+AVSM2 and AVSM3 equal R(VSM) — the seed's "falls back to the visual channels". With
+``absent="zero"`` the printed formulas are used literally (A keeps its weight, contributes 0).
+The visual channels always keep their weights: a still scene has zero motion salience, and
+VSM = ¼(R(I) + R(C) + R(O) + 0) as the seed's equation says.
 """
 from __future__ import annotations
 
@@ -107,7 +108,10 @@ class SeedFusion(nn.Module):
     def forward(self, cm: Tensor) -> FusionMaps:
         x = itti_normalize(cm, self.norm_m) if self.norm_before_rescale else cm
         r = lin_rescale(x, 0.0, 1.0)
-        present = (cm.abs().amax(dim=(-2, -1)) > 0).to(cm.dtype)  # (B, n_channels)
+        present = torch.ones(cm.shape[0], cm.shape[1], dtype=cm.dtype, device=cm.device)
+        if self.audio_index >= 0:
+            heard = (cm[:, self.audio_index].abs().amax(dim=(-2, -1)) > 0).to(cm.dtype)
+            present[:, self.audio_index] = heard
         vsm = self._weighted(r, self.w_vsm, present)
         avsm1 = self._weighted(r, self.w_avsm1, present)
         if self.final_rescale:

@@ -5,7 +5,7 @@ excitatory input is replicate-padded and the inhibitory input padded with its ow
 are correlated with the same kernel, so the term is one valid correlation of
 ``pad_rep(E) − pad_const(I, max I)``; all terms of all sub-channels run as one grouped conv.
 
-Fast path (float32, large levels): away from the border every term is a correlation of a
+Fast path (large levels): away from the border every term is a correlation of a
 non-negative input (the winner's |Δ|) with a non-negative kernel, so its rectification is a
 no-op there and the 2·n_orient terms may be summed in the frequency domain (one inverse FFT
 per sub-channel). Only the band of width R (the kernel radius) along the border, where the
@@ -32,8 +32,9 @@ class Grouping(nn.Module):
     Args:
         orientations_deg, r0, kappa, halfsize_factor: the von Mises side kernels (as in BO).
         w_b: weight of the opposite-direction BO inhibition (1).
-        fft: ``"auto"`` (FFT fast path for non-float64 levels of at least ``fft_min_side``
-            pixels per side), ``"never"`` or ``"always"``.
+        fft: ``"auto"`` (FFT fast path for levels of at least ``fft_min_side`` pixels per
+            side; in float64 it reproduces the reference to ~1e-15 of the peak), ``"never"``
+            (direct grouped correlation everywhere) or ``"always"``.
         fft_min_side: smallest level side for the FFT path under ``"auto"``.
 
     Shape:
@@ -71,7 +72,7 @@ class Grouping(nn.Module):
             return False
         if self.fft == "always":
             return True
-        return x.dtype != torch.float64 and min(h, w) >= self.fft_min_side
+        return min(h, w) >= self.fft_min_side
 
     def _exact(self, x: Tensor) -> Tensor:
         g = F.conv2d(x, self.weight.to(x.dtype), groups=x.shape[1])

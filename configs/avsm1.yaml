@@ -13,7 +13,7 @@ fusion:
   avsm3_rescale: true          # R(AVSM3), so 0.75 means the same on every map
   final_rescale: false         # apply R to VSM, AVSM1, AVSM2
   conspicuity_norm_before_rescale: false
-  absent_channel: renormalize  # absent/silent channel: drop its weight (AVSM1 = VSM); or zero
+  absent_channel: renormalize  # absent/silent audio: drop its weight (AVSM1 = VSM); or zero (literal)
 motion:
   estimator: torch             # torch (scriptable) | opencv-dis | opencv-farneback | raft
   last_frame: reuse            # streaming: last frame reuses flow t-1 -> t (or zero)

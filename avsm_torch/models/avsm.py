@@ -90,6 +90,9 @@ class AVSMNet(nn.Module):
     Shape:
         - frame, next_frame: (B, 3, H, W) float (any range) or uint8.
         - flow: (B, 2, H, W) optical flow (pixels), instead of ``next_frame``.
+        - motion_map: (B, 1, H, W) ready flow magnitude, instead of either.
+        - No motion input: the motion map is zero (a still frame); no audio input: the
+          audio channel is absent (see :class:`~avsm_torch.fusion.SeedFusion`).
         - audio: (B, (N+1)², T) ambiX (ACN/SN3D) frames; mics: (B, M, T) microphone frames;
           audio_map: (B, 1, n_el, n_az) ready sphere map.
         - Output: :class:`AVSMOutput`.
@@ -243,6 +246,8 @@ class AVSMNet(nn.Module):
                 raise ValueError(
                     "mics: expected (B, " + str(self.num_mics) + ", T) microphone frames, got shape " + str(list(mics.shape))
                 )
+            if not bool(torch.isfinite(mics).all()):
+                raise ValueError("mics: expected finite values, got NaN or inf")
             audio = self.encoder(mics.to(dtype))
         if audio is None:
             return None
@@ -250,6 +255,8 @@ class AVSMNet(nn.Module):
             raise ValueError("audio: expected SH frames (B, (N+1)^2, T), got shape " + str(list(audio.shape)))
         if audio.shape[0] != b:
             raise ValueError("audio: batch size " + str(audio.shape[0]) + " != frame batch size " + str(b))
+        if not bool(torch.isfinite(audio).all()):
+            raise ValueError("audio: expected finite values, got NaN or inf")
         c = audio.shape[1]
         order = int(round(float(c) ** 0.5)) - 1
         if (order + 1) * (order + 1) != c or order < 1 or order > self.audio_max_order:
@@ -277,11 +284,22 @@ class AVSMNet(nn.Module):
         return self._warps[key]
 
     # ----------------------------------------------------------------- motion
-    def _motion_map(self, frame: Tensor, next_frame: Optional[Tensor], flow: Optional[Tensor]) -> Tensor:
+    def _motion_map(
+        self, frame: Tensor, next_frame: Optional[Tensor], flow: Optional[Tensor], motion_map: Optional[Tensor]
+    ) -> Tensor:
         b, h, w = frame.shape[0], frame.shape[2], frame.shape[3]
         dtype = self._dtype_probe.dtype
-        if next_frame is not None and flow is not None:
-            raise ValueError("next_frame, flow: expected one of them, got both")
+        given = int(next_frame is not None) + int(flow is not None) + int(motion_map is not None)
+        if given > 1:
+            raise ValueError("next_frame, flow, motion_map: expected at most one motion input, got " + str(given))
+        if motion_map is not None:
+            if motion_map.dim() != 4 or motion_map.shape[0] != b or motion_map.shape[1] != 1 or motion_map.shape[2] != h or motion_map.shape[3] != w:
+                raise ValueError(
+                    "motion_map: expected (B, 1, H, W) = " + str([b, 1, h, w]) + ", got shape " + str(list(motion_map.shape))
+                )
+            if not bool(torch.isfinite(motion_map).all()):
+                raise ValueError("motion_map: expected finite values, got NaN or inf")
+            return motion_map.to(dtype)
         if flow is not None:
             if flow.dim() != 4 or flow.shape[0] != b or flow.shape[1] != 2 or flow.shape[2] != h or flow.shape[3] != w:
                 raise ValueError(
@@ -308,6 +326,7 @@ class AVSMNet(nn.Module):
         audio: Optional[Tensor] = None,
         audio_map: Optional[Tensor] = None,
         mics: Optional[Tensor] = None,
+        motion_map: Optional[Tensor] = None,
     ) -> AVSMOutput:
         check_frame(frame, "frame")
         if next_frame is not None:
@@ -318,7 +337,7 @@ class AVSMNet(nn.Module):
         dtype = self._dtype_probe.dtype
         inten, color = self.features(frame, dtype)
         zeros = torch.zeros(b, 1, h, w, dtype=dtype, device=frame.device)
-        motion = self._motion_map(frame, next_frame, flow) if self.use_motion else zeros
+        motion = self._motion_map(frame, next_frame, flow, motion_map) if self.use_motion else zeros
         audio_img = zeros
         if self.use_audio:
             sphere = self._sphere_map(audio, mics, audio_map, b)
