@@ -144,12 +144,15 @@ class BorderOwnership(nn.Module):
         return bp, bm
 
     def forward(self, light: List[Tensor], dark: List[Tensor], edges: List[Tensor]) -> Tuple[List[Tensor], List[Tensor]]:
-        side = [self.side_activity(light[i], dark[i]) for i in range(len(light))]
-        acc = self.accumulate(side)
+        with torch.autograd.profiler.record_function("avsm.bo.side_activity"):
+            side = [self.side_activity(light[i], dark[i]) for i in range(len(light))]
+        with torch.autograd.profiler.record_function("avsm.bo.cross_scale"):
+            acc = self.accumulate(side)
         bps: List[Tensor] = []
         bms: List[Tensor] = []
         for i in range(len(acc)):
-            bp, bm = self.responses(acc[i], edges[i])
+            with torch.autograd.profiler.record_function("avsm.bo.responses"):
+                bp, bm = self.responses(acc[i], edges[i])
             bps.append(bp)
             bms.append(bm)
         return bps, bms

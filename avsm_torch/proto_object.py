@@ -146,21 +146,29 @@ class ProtoObjectCore(nn.Module):
             )
         maps = maps.index_select(1, self.used_maps)
         maps = maps - maps.amin(dim=(-2, -1), keepdim=True)
-        pyr = self.pyramid(maps)
+        with torch.autograd.profiler.record_function("avsm.pyramid"):
+            pyr = self.pyramid(maps)
         light: List[Tensor] = []
         dark: List[Tensor] = []
         edges: List[Tensor] = []
         for p in pyr:
-            s = self.cs(p)
-            lt, dk = cs_normalize(s, self.norm_m)
+            with torch.autograd.profiler.record_function("avsm.centre_surround"):
+                lt, dk = cs_normalize(self.cs(p), self.norm_m)
             light.append(lt)
             dark.append(dk)
-            edges.append(self.edges(p).index_select(1, self.sub_source))
-        bps, bms = self.bo(light, dark, edges)
+            with torch.autograd.profiler.record_function("avsm.edges"):
+                edges.append(self.edges(p).index_select(1, self.sub_source))
+        with torch.autograd.profiler.record_function("avsm.border_ownership"):
+            bps, bms = self.bo(light, dark, edges)
         per_level: List[Tensor] = []
         for k in range(len(bps)):
-            g = itti_normalize(self.grouping(bps[k], bms[k]), self.norm_m)
-            b, h, w = g.shape[0], g.shape[2], g.shape[3]
-            f = torch.zeros(b, self.n_channels, h, w, dtype=g.dtype, device=g.device)
-            per_level.append(f.index_add(1, self.sub_channel, g))
-        return ProtoObjectMaps(self.merge(per_level), per_level)
+            with torch.autograd.profiler.record_function("avsm.grouping"):
+                g = self.grouping(bps[k], bms[k])
+            with torch.autograd.profiler.record_function("avsm.normalization"):
+                g = itti_normalize(g, self.norm_m)
+                b, h, w = g.shape[0], g.shape[2], g.shape[3]
+                f = torch.zeros(b, self.n_channels, h, w, dtype=g.dtype, device=g.device)
+                per_level.append(f.index_add(1, self.sub_channel, g))
+        with torch.autograd.profiler.record_function("avsm.merge"):
+            cm = self.merge(per_level)
+        return ProtoObjectMaps(cm, per_level)

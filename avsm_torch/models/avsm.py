@@ -335,17 +335,21 @@ class AVSMNet(nn.Module):
         if h < 3 or w < 3:
             raise ValueError("frame: expected height and width >= 3 for the pyramid, got " + str(h) + "x" + str(w))
         dtype = self._dtype_probe.dtype
-        inten, color = self.features(frame, dtype)
+        with torch.autograd.profiler.record_function("avsm.features"):
+            inten, color = self.features(frame, dtype)
         zeros = torch.zeros(b, 1, h, w, dtype=dtype, device=frame.device)
-        motion = self._motion_map(frame, next_frame, flow, motion_map) if self.use_motion else zeros
+        with torch.autograd.profiler.record_function("avsm.motion"):
+            motion = self._motion_map(frame, next_frame, flow, motion_map) if self.use_motion else zeros
         audio_img = zeros
         if self.use_audio:
-            sphere = self._sphere_map(audio, mics, audio_map, b)
-            if sphere is not None:
-                audio_img = self._register(sphere, h, w)
+            with torch.autograd.profiler.record_function("avsm.audio"):
+                sphere = self._sphere_map(audio, mics, audio_map, b)
+                if sphere is not None:
+                    audio_img = self._register(sphere, h, w)
         maps = torch.cat([inten, color, motion, audio_img], dim=1)
         po = self.core(maps)
-        fused = self.fusion(po.conspicuity)
+        with torch.autograd.profiler.record_function("avsm.fusion"):
+            fused = self.fusion(po.conspicuity)
         cons: Dict[str, Tensor] = {}
         for i, name in enumerate(self.channels):
             cons[name] = po.conspicuity[:, i : i + 1]

@@ -94,7 +94,8 @@ class Russell2014(nn.Module):
             raise ValueError(
                 f"x: expected height and width >= {self.min_size} for the pyramid, got {x.shape[2]}x{x.shape[3]}"
             )
-        inten, color = self.features(x, self._dtype_probe.dtype)
+        with torch.autograd.profiler.record_function("avsm.features"):
+            inten, color = self.features(x, self._dtype_probe.dtype)
         maps = torch.cat([inten, color], dim=1)
         po = self.core(maps)
         terms = self.reference_weight * itti_normalize(po.conspicuity, self.core.norm_m)
