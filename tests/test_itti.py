@@ -307,6 +307,27 @@ def test_nearest_indices_and_attenuation():
     assert torch.allclose(a[0, 0], torch.tensor(1 / 9, dtype=torch.float64))
 
 
+def test_nearest_ties_follow_matlab_float64_rule():
+    # ITTI.md §7.1: output k reads i with -1/2 <= u - (i + 1) < 1/2, u = (k + 1)/s + (1 - 1/s)/2 in
+    # float64; at exact ties of (k + 1/2)·n_in/n_out the rounding of u can pick the lower pixel.
+    cs = CenterSurround()
+    ties = flips = 0
+    for n_out in (3, 7, 11, 15, 18, 22, 30, 44, 80):
+        for n_in in range(n_out, 161):
+            idx = cs.resize.to_size(torch.arange(n_in, dtype=torch.float64).view(1, n_in), 1, n_out, "nearest")[0]
+            s = n_out / n_in
+            k = np.arange(n_out, dtype=np.float64)
+            u = (k + 1) / s + 0.5 * (1 - 1 / s)
+            rule = np.floor(u + 0.5) - 1
+            assert np.array_equal(idx.numpy(), rule), (n_in, n_out)
+            num = (2 * np.arange(n_out) + 1) * n_in
+            tie = num % (2 * n_out) == 0
+            ties += int(tie.sum())
+            flips += int((tie & (rule != num // (2 * n_out))).sum())
+    print(f"\nnearest-neighbour ties: {ties}, resolved to the lower pixel by float64 rounding: {flips}")
+    assert flips > 0
+
+
 def test_range_rescale():
     x = torch.tensor([[[[2.0, 4.0], [6.0, 10.0]]], [[[3.0, 3.0], [3.0, 3.0]]]], dtype=torch.float64)
     y = range_rescale(x, 0.0, 10.0)

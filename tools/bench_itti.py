@@ -43,15 +43,18 @@ def _reference_seconds() -> Tuple[Optional[float], str]:
     return None, "no 480 x 640 case in the reference manifest"
 
 
-def _time(fn: Callable[[], object], repeats: int, warmup: int = 3) -> Tuple[float, float]:
+def _time(fn: Callable[[], object], repeats: int, warmup: int = 3) -> Tuple[float, float, float]:
+    """Median and best wall time and mean process CPU time (all threads) per call, in ms."""
     for _ in range(warmup):
         fn()
     ts = []
+    cpu0 = time.process_time()
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
         ts.append(time.perf_counter() - t0)
-    return statistics.median(ts) * 1e3, min(ts) * 1e3
+    cpu = (time.process_time() - cpu0) / repeats
+    return statistics.median(ts) * 1e3, min(ts) * 1e3, cpu * 1e3
 
 
 def run(threads: int = 2) -> None:
@@ -78,10 +81,10 @@ def run(threads: int = 2) -> None:
             rows.append(("float32 eager, batch 1",) + _time(lambda: model(x32), 30))
             rows.append(("float32 TorchScript, batch 1",) + _time(lambda: scripted(x32), 30))
             rows.append(("float64 eager, batch 1",) + _time(lambda: model(x64), 15))
-            med8, min8 = _time(lambda: model(x8), 5, warmup=1)
-            rows.append(("float32 eager, batch 8 (per frame)", med8 / 8, min8 / 8))
-        for name, med, best in rows:
-            line = f"  {name:36s} {med:8.2f} ms/frame median, {best:8.2f} best"
+            med8, min8, cpu8 = _time(lambda: model(x8), 5, warmup=1)
+            rows.append(("float32 eager, batch 8 (per frame)", med8 / 8, min8 / 8, cpu8 / 8))
+        for name, med, best, cpu in rows:
+            line = f"  {name:36s} {med:8.2f} ms/frame median, {best:8.2f} best, {cpu:8.2f} CPU"
             if ref_s is not None:
                 line += f"   toolbox/ours = {ref_s * 1e3 / med:6.1f}x (median), {ref_s * 1e3 / best:6.1f}x (best)"
             print(line)
