@@ -203,8 +203,4 @@ class GaborOrientation(nn.Module):
         y = F.conv2d(x, self._cache[wkey], padding=self.half)
         if self.border == "toolbox":
             y = y * self._border_map(h, w, x)
-        y = y.abs().view(b, self.n_angles, self.n_phases, h, w)
-        out = y[:, :, 0]
-        for p in range(1, self.n_phases):
-            out = out + y[:, :, p]
-        return out
+        return y.abs().view(b, self.n_angles, self.n_phases, h, w).sum(dim=2)

@@ -4,8 +4,8 @@ Pipeline (ITTI.md): feature images (RG, BY, I) → dyadic pyramids → Gabor ori
 intensity pyramid → centre-surround maps at the map level (nearest resampling, |X_c − X_s|, border
 attenuation) → N(·; [0, 10]) per map → sum over pairs, N(·; [0, 0]) per sub-channel → sum over a
 feature's sub-channels and N(·; [0, 0]) when it has several → weight w_f / P_f / n_F → sum →
-N(·; [0, 2]).  All sub-channels travel in the channel dimension; only the few pyramid levels and
-centre-surround pairs are looped over.
+N(·; [0, 2]).  All sub-channels travel in the channel dimension; only the few pyramid levels
+(and the centre-surround pairs while resampling) are looped over in Python.
 """
 from __future__ import annotations
 
@@ -52,6 +52,11 @@ class Itti1998(nn.Module):
         color_threshold: absolute threshold on max(r, g, b) below which colour is zeroed (0.1).
         exclusion_mask: must be ``None`` (the toolbox default, no mask).
         gabor_border: ``"toolbox"`` (recorded Octave row factors, ITTI.md §6.3) or ``"zero"``.
+
+    The fixed weights are non-persistent float64 buffers; the computation runs in the input's
+    dtype (float64 for toolbox-exact maps, float32 for speed) with per-size operators built once
+    on the host in float64 and cached per dtype and device.  (``.float()`` on the module would
+    round the buffers themselves; it is not needed for float32 work.)
 
     Shape:
         - Input: (B, 3, H, W), float32/float64 in [0, 1] or uint8 (divided by 255, float32);
@@ -241,10 +246,7 @@ class Itti1998(nn.Module):
         b, s, n_pairs = fmraw.shape[0], fmraw.shape[1], fmraw.shape[2]
         fm = self._normalize(fmraw.reshape(b, s * n_pairs, out_h, out_w), 0.0, 10.0)
         fm = fm.reshape(b, s, n_pairs, out_h, out_w)
-        acc = fm[:, :, 0]
-        for p in range(1, n_pairs):
-            acc = acc + fm[:, :, p]
-        comb = self._normalize(acc, 0.0, 0.0)  # (B, S, h, w)
+        comb = self._normalize(fm.sum(dim=2), 0.0, 0.0)  # (B, S, h, w)
 
         group = self.group.to(dtype=comb.dtype, device=comb.device)
         raw = torch.einsum("fs,bshw->bfhw", group, comb)
@@ -253,9 +255,7 @@ class Itti1998(nn.Module):
             raw = raw.index_copy(1, idx, self._normalize(raw.index_select(1, idx), 0.0, 0.0))
         sc = self.feature_scale.to(dtype=comb.dtype, device=comb.device)
         cm = raw * sc[:, 0].view(1, -1, 1, 1) / sc[:, 1].view(1, -1, 1, 1) / sc[:, 2].view(1, -1, 1, 1)
-        pre = cm[:, 0:1]
-        for f in range(1, cm.shape[1]):
-            pre = pre + cm[:, f : f + 1]
+        pre = cm.sum(dim=1, keepdim=True)
         sal = self._normalize(pre, 0.0, 2.0)
         if keep:
             stages["fmraw"] = fmraw
