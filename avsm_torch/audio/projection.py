@@ -119,8 +119,10 @@ class SphereToImage(nn.Module):
     The input grid is the beamformer's: azimuths φ_k = φ₀ + k·2π/n_az (``azimuth_origin`` = φ₀),
     colatitude rows at cell centres (j + ½)·π/n_el. Every output pixel is mapped to its direction
     (:func:`pixel_to_direction`) and sampled bilinearly with wrap-around in azimuth (no seam at
-    0/2π) and clamping in colatitude. The 4 source indices and weights per pixel are built once,
-    as buffers, in ``__init__``.
+    0/2π) and clamping in colatitude. Both projections are separable (azimuth from the column,
+    colatitude from the row), so the bilinear weights are two small matrices built once as
+    buffers in ``__init__``: ``row_weights`` (H, n_el) and ``col_weights_t`` (n_az, W), and the
+    warp is ``row_weights @ map @ col_weights_t``.
 
     Args:
         height, width: output size H × W.
@@ -170,22 +172,31 @@ class SphereToImage(nn.Module):
         self.azimuth_origin = float(azimuth_origin)
         self.mercator_lat_top = mercator_lat_top
 
-        vv, uu = torch.meshgrid(torch.arange(height, dtype=torch.float64), torch.arange(width, dtype=torch.float64), indexing="ij")
-        az, col = pixel_to_direction(uu, vv, height, width, projection, yaw, azimuth_direction, mercator_lat_top)
+        # Both projections are separable: a pixel's azimuth depends on u only, its colatitude on v
+        # only. Bilinear sampling is then out = Wr · map · Wcᵀ with Wr (H, n_el) and Wc (W, n_az)
+        # holding the two linear-interpolation weights of each row / column (2 non-zeros each).
+        u = torch.arange(width, dtype=torch.float64)
+        v = torch.arange(height, dtype=torch.float64)
+        az, _ = pixel_to_direction(u, torch.zeros_like(u), height, width, projection, yaw, azimuth_direction, mercator_lat_top)
+        _, col = pixel_to_direction(torch.zeros_like(v), v, height, width, projection, yaw, azimuth_direction, mercator_lat_top)
         c = torch.remainder((az - self.azimuth_origin) * (in_width / (2 * math.pi)), float(in_width))
         c0 = torch.floor(c)
         wc = c - c0
-        c0 = c0.to(torch.int64) % in_width
+        c0 = c0.to(torch.int64) % in_width  # wrap-around in azimuth: no seam at 0/2π
         c1 = (c0 + 1) % in_width
-        r = (col * (in_height / math.pi) - 0.5).clamp(0.0, float(in_height - 1))
+        r = (col * (in_height / math.pi) - 0.5).clamp(0.0, float(in_height - 1))  # clamp in colatitude
         r0 = torch.floor(r)
         wr = r - r0
         r0 = r0.to(torch.int64)
         r1 = (r0 + 1).clamp(max=in_height - 1)
-        index = torch.stack([r0 * in_width + c0, r0 * in_width + c1, r1 * in_width + c0, r1 * in_width + c1]).reshape(4, -1)
-        weight = torch.stack([(1 - wr) * (1 - wc), (1 - wr) * wc, wr * (1 - wc), wr * wc]).reshape(4, -1)
-        self.register_buffer("index", index.reshape(-1))  # (4·H·W,)
-        self.register_buffer("weight", weight.to(dtype))  # (4, H·W)
+        col_w = torch.zeros(width, in_width, dtype=torch.float64)
+        col_w.index_put_((torch.arange(width), c0), 1.0 - wc, accumulate=True)
+        col_w.index_put_((torch.arange(width), c1), wc, accumulate=True)
+        row_w = torch.zeros(height, in_height, dtype=torch.float64)
+        row_w.index_put_((torch.arange(height), r0), 1.0 - wr, accumulate=True)
+        row_w.index_put_((torch.arange(height), r1), wr, accumulate=True)
+        self.register_buffer("row_weights", row_w.to(dtype))  # (H, n_el)
+        self.register_buffer("col_weights_t", col_w.t().contiguous().to(dtype))  # (n_az, W)
 
     @classmethod
     def for_beamformer(cls, beamformer: nn.Module, height: int, width: int, **kwargs) -> "SphereToImage":
@@ -207,13 +218,10 @@ class SphereToImage(nn.Module):
             )
         if not x.is_floating_point():
             raise TypeError("x: expected a floating-point map, got " + str(x.dtype))
-        b, c = x.shape[0], x.shape[1]
-        w = self.weight
-        if w.dtype != x.dtype:
-            w = w.to(x.dtype)
-        flat = x.reshape(b, c, self.in_height * self.in_width)
-        g = flat.index_select(2, self.index).reshape(b, c, 4, self.height * self.width)
-        return (g * w).sum(2).reshape(b, c, self.height, self.width)
+        wr, wc = self.row_weights, self.col_weights_t
+        if wr.dtype != x.dtype:
+            wr, wc = wr.to(x.dtype), wc.to(x.dtype)
+        return torch.matmul(wr, torch.matmul(x, wc))
 
 
 # ---------------------------------------------------------------------- helpers
