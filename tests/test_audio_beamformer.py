@@ -530,3 +530,19 @@ def test_peak_refinement_across_the_poles():
     grid, refined = errors_deg(bf(torch.tensor(x)), bf, dirs)
     print(f"\n[poles ideal N=7] grid err deg {_fmt(grid)}  refined {_fmt(refined)}")
     assert grid.max() <= 1.41 and refined.max() <= 0.05
+
+
+@pytest.mark.parametrize("window", [None, "hann"])
+def test_fused_spectrum_path_equals_the_chain(window):
+    """bf.covariance_from_spectrum(*enc.band_spectrum(x), T) skips the inverse/forward DFT pair of
+    bf(enc(x)) and gives the same map, also when the beamformer's band differs from the encoder's."""
+    geom = ArrayGeometry.preset("em32")
+    enc = SphericalArrayEncoder(geom, 4, FS, dtype=torch.float64)
+    x = torch.randn(2, 32, T, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
+    for band in ((300.0, 6500.0), (500.0, 4000.0), (200.0, 8000.0)):
+        bf = AudioBeamformer(4, FS, band=band, window=window, dtype=torch.float64)
+        chain = bf(enc(x))
+        fused = bf.power_from_covariance(bf.covariance_from_spectrum(*enc.band_spectrum(x), T))
+        torch.testing.assert_close(fused, chain, rtol=1e-12, atol=1e-14 * float(chain.max()))
+    with pytest.raises(ValueError, match="spec: expected 25 SH channels"):
+        bf.covariance_from_spectrum(torch.zeros(1, 16, 621, dtype=torch.complex128), 30, T)

@@ -76,12 +76,14 @@ def run(threads: int = 2) -> None:
             fps_quad, _ = _rate(lambda: bf.power_from_covariance(r), batch)
             fps_enc, _ = _rate(lambda: enc(mics), batch)
             fps_chain, cpu_chain = _rate(lambda: bf(enc(mics)), batch)
+            fps_fused, _ = _rate(lambda: bf.power_from_covariance(bf.covariance_from_spectrum(*enc.band_spectrum(mics), T)), batch)
             fps_full, _ = _rate(lambda: warp(bf(enc(mics))), batch)
             tag = " (= one second of video)" if batch == 10 else ""
             print(f"[audio] batch {batch:2d}{tag}: beamformer {fps_bf:6.0f} frames/s (target 500; {cpu_bf:5.0f} per CPU-s; "
                   f"dense-steering baseline {fps_dense:5.0f}/s -> x{fps_bf / fps_dense:.1f}; map from R alone {fps_quad:6.0f}/s)")
             print(f"[audio] batch {batch:2d}{tag}: encoder 64 mics {fps_enc:6.0f}/s | encoder+beamformer {fps_chain:6.0f} frames/s "
-                  f"(target 200; {cpu_chain:5.0f} per CPU-s) | + SphereToImage 256x512 {fps_full:6.0f}/s")
+                  f"(target 200; {cpu_chain:5.0f} per CPU-s; fused spectrum path {fps_fused:6.0f}/s) | "
+                  f"+ SphereToImage 256x512 {fps_full:6.0f}/s")
 
 if __name__ == "__main__":
     run(int(sys.argv[1]) if len(sys.argv) > 1 else 2)

@@ -197,7 +197,7 @@ class AudioBeamformer(nn.Module):
     def covariance(self, x: Tensor) -> Tensor:
         """Band covariance R (B, C, C) = (2/T²) Σ_k Re(a(k) a(k)ᴴ) of SH frames ``x`` (B, C, T)."""
         self._check_input(x)
-        b, c, t = x.shape
+        t = x.shape[-1]
         k_lo, k_hi = band_bins(t, self.fs, self.f_lo, self.f_hi)
         scale = 2.0 / float(t * t)
         if self.use_hann:
@@ -205,7 +205,41 @@ class AudioBeamformer(nn.Module):
             x = x * win
             scale = scale / 0.375
         spec = torch.fft.rfft(x, dim=-1)[:, :, k_lo:k_hi + 1]
-        z = torch.view_as_real(spec).reshape(b, c, -1)
+        return self._band_covariance(spec, scale)
+
+    @torch.jit.export
+    def covariance_from_spectrum(self, spec: Tensor, k_lo: int, num_samples: int) -> Tensor:
+        """Band covariance from rfft bins ``k_lo .. k_lo + K − 1`` (``spec`` (B, C, K) complex) of SH
+        frames of ``num_samples`` samples whose other bins are zero — e.g. the output of
+        :meth:`SphericalArrayEncoder.band_spectrum`. Equals :meth:`covariance` of those frames
+        (the periodic Hann window, if on, is applied as its exact 3-tap spectral convolution)."""
+        if spec.dim() != 3 or not spec.is_complex():
+            raise ValueError("spec: expected complex band spectra (B, C, K), got " + str(spec.dtype) + " " + str(list(spec.shape)))
+        if spec.shape[1] != self.channels:
+            raise ValueError(
+                "spec: expected " + str(self.channels) + " SH channels for order " + str(self.order) + ", got " + str(spec.shape[1])
+            )
+        t = num_samples
+        kk = spec.shape[-1]
+        if k_lo < 1 or k_lo + kk - 1 > t // 2:
+            raise ValueError("k_lo: bins " + str(k_lo) + ".." + str(k_lo + kk - 1) + " do not fit frames of " + str(t) + " samples")
+        b_lo, b_hi = band_bins(t, self.fs, self.f_lo, self.f_hi)
+        pad_lo = max(0, k_lo - (b_lo - 1))
+        pad_hi = max(0, (b_hi + 1) - (k_lo + kk - 1))
+        ext = torch.nn.functional.pad(spec, (pad_lo, pad_hi))  # ext[..., i] is bin k_lo - pad_lo + i
+        i0 = b_lo - (k_lo - pad_lo)
+        nb = b_hi - b_lo + 1
+        scale = 2.0 / float(t * t)
+        if self.use_hann:  # periodic Hann: X_w[k] = X[k]/2 − (X[k−1] + X[k+1])/4
+            band = 0.5 * ext[:, :, i0:i0 + nb] - 0.25 * (ext[:, :, i0 - 1:i0 - 1 + nb] + ext[:, :, i0 + 1:i0 + 1 + nb])
+            scale = scale / 0.375
+        else:
+            band = ext[:, :, i0:i0 + nb]
+        return self._band_covariance(band, scale)
+
+    def _band_covariance(self, band: Tensor, scale: float) -> Tensor:
+        b, c = band.shape[0], band.shape[1]
+        z = torch.view_as_real(band).reshape(b, c, -1)
         r = torch.matmul(z, z.transpose(1, 2)) * scale
         # Every DFT bin depends on every sample, so a NaN/inf anywhere in x makes R non-finite:
         # checking the small (B, C, C) matrix is as strict as checking x and far cheaper.

@@ -167,7 +167,14 @@ class SphericalArrayEncoder(nn.Module):
         tab = lo + (hi - lo) * w
         return k_lo, torch.complex(tab[0], tab[1])
 
-    def forward(self, x: Tensor) -> Tensor:
+    @torch.jit.export
+    def band_spectrum(self, x: Tensor) -> Tuple[Tensor, int]:
+        """The encoder's output before its inverse DFT: (a (B, C, K) complex, first band bin k_lo), the
+        rfft bins k_lo .. k_lo + K − 1 of the ambiX frames (all other bins are zero).
+
+        ``AudioBeamformer.covariance_from_spectrum(*enc.band_spectrum(x), T)`` gives the same map
+        as ``bf(enc(x))`` without the inverse/forward DFT pair.
+        """
         if x.dim() != 3:
             raise ValueError("x: expected microphone frames (B, M, T), got shape " + str(list(x.shape)))
         if not x.is_floating_point():
@@ -185,8 +192,11 @@ class SphericalArrayEncoder(nn.Module):
             d = d.to(torch.complex128 if x.dtype == torch.float64 else torch.complex64)
         spec = torch.fft.rfft(x, dim=-1)[:, :, k_lo:k_lo + kk]  # (B, M, K)
         ri = torch.view_as_real(spec).reshape(b, m, kk * 2)
-        p = torch.matmul(pinv, ri).reshape(b, -1, kk, 2)  # (B, C, K, 2)
-        a = torch.view_as_complex(p.contiguous()) * d  # (B, C, K)
-        full = torch.nn.functional.pad(a, (k_lo, t // 2 + 1 - k_lo - kk))  # zero outside the band
-        return torch.fft.irfft(full, n=t, dim=-1)
+        p = torch.matmul(pinv, ri).reshape(b, -1, kk, 2)  # (B, C, K, 2): least-squares SHT per bin
+        return torch.view_as_complex(p.contiguous()) * d, k_lo  # radial filter and SN3D scaling
 
+    def forward(self, x: Tensor) -> Tensor:
+        a, k_lo = self.band_spectrum(x)
+        t = x.shape[-1]
+        full = torch.nn.functional.pad(a, (k_lo, t // 2 + 1 - k_lo - a.shape[-1]))  # zero outside the band
+        return torch.fft.irfft(full, n=t, dim=-1)
