@@ -1,6 +1,9 @@
 # itti1998: the Itti-Koch-Niebur 1998 baseline as D. Walther's SaliencyToolbox computes it by
 # default (defaultSaliencyParams + makeSaliencyMap; spec ITTI.md §2). Keys mirror the arguments
 # of avsm_torch.itti.Itti1998 / build_itti1998; unknown keys are rejected.
+name: itti1998
+description: Itti, Koch & Niebur (1998) saliency as the SaliencyToolbox computes it by default (baseline).
+dtype: float32
 
 # features, combined in this order, and their weights
 features: [color, intensity, orientation]
