@@ -9,6 +9,10 @@ Typical use::
     enc = SphericalArrayEncoder(geom, order=7, fs=44100)   # (B, M, T) -> (B, 64, T) ambiX
     bf = AudioBeamformer(order=7, fs=44100)                # (B, 64, T) -> (B, 1, 64, 128) power
     pano = SphereToImage(256, 512, "equirectangular")(bf(enc(mics)))
+    # same map without the inverse/forward DFT pair between encoder and beamformer:
+    power = bf.power_from_covariance(bf.covariance_from_spectrum(*enc.band_spectrum(mics), mics.shape[-1]))
+    az, col = peak_direction(power, bf.azimuths, bf.colatitudes)   # sub-grid refined, radians
+    u, v = direction_to_pixel(az, col, 256, 512)                   # where it is on the panorama
 """
 from .ambix import frame_bounds, frames, num_frames, read_ambix, read_multichannel, stack_frames
 from .arrays import PRESETS, ArrayGeometry

@@ -11,6 +11,8 @@ Per frame of T samples and per DFT bin in the band (AUDIO.md §5):
 
 A unit plane wave from Ω_s therefore comes out as Y^{SN3D}(Ω_s)·s(t), band-limited to the band,
 i.e. the output is interchangeable with ambiX audio and can be fed to :class:`AudioBeamformer`.
+:meth:`SphericalArrayEncoder.band_spectrum` returns the band bins before step 4 for the fused path
+``AudioBeamformer.covariance_from_spectrum`` (same map, two DFTs fewer).
 
 The radial filter is tabulated once (scipy, at construction) on a 1 Hz grid anchored at 0 Hz
 over the band, and linearly interpolated at the bin frequencies k·fs/T of each frame length T:
