@@ -1,0 +1,92 @@
+"""What a frame pair and a flow field may be, and how frames become grey.
+
+Every motion backend takes frames ``(B, 3, H, W)`` (RGB) or ``(B, 1, H, W)`` (grey), either
+``uint8`` (0..255) or floating point in [0, 1], and returns flow ``(B, 2, H, W)``: channel 0 is
+u (pixels to the right), channel 1 is v (pixels down), in pixels per frame at the frame's
+resolution. The helpers here check those promises at the door and do the grey conversion, so the
+estimators only ever see clean ``(B, 1, H, W)`` float tensors.
+"""
+from __future__ import annotations
+
+from typing import Optional
+
+import torch
+from torch import Tensor
+
+__all__ = ["GREY_WEIGHTS", "FLOAT_RANGE_TOL", "check_frame", "check_frame_pair", "check_flow", "work_dtype", "to_grey"]
+
+#: ITU-R BT.601 luma weights for (R, G, B), the ones OpenCV's ``COLOR_RGB2GRAY`` uses.
+GREY_WEIGHTS = (0.299, 0.587, 0.114)
+
+#: Float frames must lie in [-tol, 1 + tol]; a wider range (e.g. 0..255 stored as float) is an error.
+FLOAT_RANGE_TOL = 0.05
+
+
+def check_frame(x: Tensor, name: str = "frame") -> None:
+    """Raise a ``ValueError``/``TypeError`` naming ``name`` unless ``x`` is a valid frame batch.
+
+    Valid: a 4-D tensor (B, C, H, W) with C in {1, 3}, B, H, W >= 1, dtype uint8 or floating point,
+    float values finite and within [0, 1] (up to ``FLOAT_RANGE_TOL``).
+    """
+    if x.dim() != 4:
+        raise ValueError(f"{name}: expected a 4-D tensor (B, C, H, W) with C = 1 or 3, got shape {list(x.shape)}")
+    if x.shape[1] != 1 and x.shape[1] != 3:
+        raise ValueError(f"{name}: expected 1 (grey) or 3 (RGB) channels in (B, C, H, W), got shape {list(x.shape)}")
+    if x.numel() == 0:
+        raise ValueError(f"{name}: expected a non-empty tensor, got shape {list(x.shape)}")
+    if x.dtype == torch.uint8:
+        return
+    if not x.is_floating_point():
+        raise TypeError(f"{name}: expected dtype uint8 (0..255) or floating point in [0, 1], got {x.dtype}")
+    if not bool(torch.isfinite(x).all()):
+        raise ValueError(f"{name}: expected finite values, got NaN or inf")
+    lo = float(x.min())
+    hi = float(x.max())
+    if lo < -0.05 or hi > 1.05:  # FLOAT_RANGE_TOL (TorchScript reads no module globals)
+        raise ValueError(
+            f"{name}: expected float values in [0, 1] (pass uint8 for 0..255 images), got range [{lo}, {hi}]"
+        )
+
+
+def check_frame_pair(frame0: Tensor, frame1: Tensor, name0: str = "frame0", name1: str = "frame1") -> None:
+    """Check both frames (``check_frame``) and that they agree in shape, dtype and device."""
+    check_frame(frame0, name0)
+    if frame1.shape != frame0.shape:
+        raise ValueError(f"{name1}: expected the shape of {name0} {list(frame0.shape)}, got {list(frame1.shape)}")
+    if frame1.dtype != frame0.dtype:
+        raise TypeError(f"{name1}: expected the dtype of {name0} ({frame0.dtype}), got {frame1.dtype}")
+    if frame1.device != frame0.device:
+        raise ValueError(f"{name1}: expected the device of {name0} ({frame0.device}), got {frame1.device}")
+    check_frame(frame1, name1)
+
+
+def check_flow(flow: Tensor, name: str = "flow", like: Optional[Tensor] = None) -> None:
+    """Raise unless ``flow`` is a finite float (B, 2, H, W) field (matching ``like``'s B, H, W if given)."""
+    if flow.dim() != 4 or flow.shape[1] != 2:
+        raise ValueError(f"{name}: expected a (B, 2, H, W) flow field (u, v), got shape {list(flow.shape)}")
+    if not flow.is_floating_point():
+        raise TypeError(f"{name}: expected a floating-point flow field, got dtype {flow.dtype}")
+    if like is not None:
+        if flow.shape[0] != like.shape[0] or flow.shape[2] != like.shape[2] or flow.shape[3] != like.shape[3]:
+            want = [like.shape[0], 2, like.shape[2], like.shape[3]]
+            raise ValueError(f"{name}: expected shape {want} to match the frame, got {list(flow.shape)}")
+    if not bool(torch.isfinite(flow).all()):
+        raise ValueError(f"{name}: expected finite values, got NaN or inf")
+
+
+def work_dtype(dtype: torch.dtype) -> torch.dtype:
+    """The dtype the estimators compute in: float64 stays float64, everything else float32."""
+    if dtype == torch.float64:
+        return torch.float64
+    return torch.float32
+
+
+def to_grey(x: Tensor, dtype: torch.dtype) -> Tensor:
+    """(B, 3 or 1, H, W) uint8/float frame -> (B, 1, H, W) grey in [0, 1] of ``dtype`` (BT.601 luma)."""
+    if x.dtype == torch.uint8:
+        y = x.to(dtype) * (1.0 / 255.0)
+    else:
+        y = x.to(dtype)
+    if y.shape[1] == 3:
+        y = y[:, 0:1] * 0.299 + y[:, 1:2] * 0.587 + y[:, 2:3] * 0.114  # GREY_WEIGHTS
+    return y
