@@ -39,7 +39,7 @@ from torch import Tensor, nn
 
 from .frames import check_frame_pair, to_grey, work_dtype
 from .median import MEDIANS, median_filter
-from .sampling import bspline_smooth, decimate2, upsample_flow2, warp_bspline
+from .sampling import decimate2, upsample_flow2, warp_bspline
 
 __all__ = ["ClassicFlow", "classic_flow"]
 
@@ -104,7 +104,7 @@ def _warp_step(
         dy = f[..., 1:, :] - f[..., :-1, :]
         wx = torch.rsqrt(dx.mul_(dx).add_(es2)).mul_(lam)  # (B, 2, H, W-1) edge weights
         wy = torch.rsqrt(dy.mul_(dy).add_(es2)).mul_(lam)  # (B, 2, H-1, W)
-        diag = torch.zeros_like(f)
+        diag = torch.full_like(f, 1e-9)  # keeps det > 0 where a pixel has neither gradient nor neighbours (1x1)
         diag[..., 1:] += wx
         diag[..., :-1] += wx
         diag[..., 1:, :] += wy
@@ -165,11 +165,14 @@ def classic_flow(
         h, w = p.shape[-2], p.shape[-1]
         if flow.shape[-2] != h or flow.shape[-1] != w:
             flow = upsample_flow2(flow, h, w)
-        a = bspline_smooth(p[:, 0:1])
         bb = p[:, 1:2]
         ys = torch.arange(h, dtype=p.dtype, device=p.device).view(1, 1, h, 1).expand(1, 1, h, w)
         xs = torch.arange(w, dtype=p.dtype, device=p.device).view(1, 1, 1, w).expand(1, 1, h, w)
         base = torch.cat([xs, ys], 1)
+        # I0 through the very warp that samples I1 (at zero flow it is the [1, 4, 1] / 6 smoothing,
+        # bspline_smooth, up to rounding): identical frames then give an exactly zero I_t, so a still
+        # scene has an exactly zero flow, not rounding noise.
+        a = warp_bspline(p[:, 0:1], base.expand(b, 2, h, w))
         limit = torch.tensor([w - 1.0, h - 1.0], dtype=p.dtype, device=p.device).view(1, 2, 1, 1)
         n_warps = warps[min(lvl, len(warps) - 1)]
         n_iter = iterations[min(lvl, len(iterations) - 1)]
