@@ -207,7 +207,8 @@ class ClassicFlow(nn.Module):
         finest_level: finest pyramid level that is estimated (0 = full resolution, 1 = half,
             default 1); the flow is upsampled bilinearly (x 2 per level) to the frame. Frames too
             small to halve while keeping ``min_size`` are estimated at full resolution.
-        min_size: smallest side of the coarsest level (default 12 pixels).
+        min_size: smallest side of the coarsest level (default 6 pixels: deep pyramids catch
+            large motions of weakly textured objects).
         max_levels: most estimated levels (default 6).
         warps: warping steps per level, from the finest estimated level up; the last entry repeats
             (default ``(2,)``: two on every level).
@@ -237,7 +238,7 @@ class ClassicFlow(nn.Module):
     def __init__(
         self,
         finest_level: int = 1,
-        min_size: int = 12,
+        min_size: int = 6,
         max_levels: int = 6,
         warps: Sequence[int] = (2,),
         iterations: Sequence[int] = (6,),

@@ -32,7 +32,8 @@ class RAFTFlow(nn.Module):
 
     Shape:
         frame0, frame1: (B, 3, H, W) RGB or (B, 1, H, W) grey (repeated to RGB); uint8 or float in
-        [0, 1]. Frames are padded (replicate) to a multiple of 8 and the flow is cropped back.
+        [0, 1]. Frames are padded (replicate) to sides that are multiples of 8 and at least 128, and
+        the flow is cropped back.
         Output: (B, 2, H, W) (u right, v down) in pixels per frame, float32 (float64 for float64
         input).
     """
@@ -80,7 +81,9 @@ class RAFTFlow(nn.Module):
     def forward(self, frame0: Tensor, frame1: Tensor) -> Tensor:
         check_frame_pair(frame0, frame1, "frame0", "frame1")
         h, w = frame0.shape[2], frame0.shape[3]
-        ph, pw = (8 - h % 8) % 8, (8 - w % 8) % 8
+        # RAFT needs sides that are multiples of 8 and at least 128 (its 4-level correlation
+        # pyramid at 1/8 resolution): pad with replicated borders, crop the flow back.
+        ph, pw = max(128, -(-h // 8) * 8) - h, max(128, -(-w // 8) * 8) - w
         dtype = next(self.net.parameters()).dtype
 
         def prep(x: Tensor) -> Tensor:
