@@ -13,7 +13,19 @@ from .edges import EdgeEnergy
 from .features import FeatureExtractor
 from .grouping import Grouping
 from .merge import AcrossScaleMerge
-from .models import Russell2014, SaliencyOutput, create_model, get_config, list_models, register_model
+from .fusion import SeedFusion
+from .models import (
+    AVSMNet,
+    AVSMOutput,
+    AVSMStream,
+    Russell2014,
+    SaliencyOutput,
+    create_model,
+    get_config,
+    list_models,
+    register_model,
+    upsample_to_frame,
+)
 from .normalization import CSNorm, IttiNorm, Rescale
 from .proto_object import ProtoObjectCore, SubChannelLayout
 from .pyramid import ImagePyramid
@@ -22,6 +34,11 @@ from .resize import MatlabResize
 __version__ = "0.1.0"
 
 __all__ = [
+    "AVSMNet",
+    "AVSMOutput",
+    "AVSMStream",
+    "SeedFusion",
+    "upsample_to_frame",
     "AcrossScaleMerge",
     "BorderOwnership",
     "CSNorm",

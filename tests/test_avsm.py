@@ -1,8 +1,8 @@
 """AVSMNet on synthesized audio-visual panoramas: the seed paper's central claims, the absent-audio
 fall-back, input routes (flow, sphere map, microphones), streaming, TorchScript and the zoo.
 
-Scene: a textured equirectangular panorama with two identical red disks. Object A moves (and is
-silent); object B is still and emits a plane wave from its own direction, encoded analytically
+Scene: a grey textured equirectangular panorama with two disks of equal size and intensity, A red
+and B green. Object A moves (and is silent); object B is still and emits a plane wave from its direction, encoded analytically
 to ambiX (ACN/SN3D) as x_nm(t) = Y_nm(φ_B, θ_B)·s(t).
 """
 from __future__ import annotations
@@ -21,29 +21,33 @@ from avsm_torch.pyramid import pyramid_sizes
 
 torch.set_num_threads(2)
 
-H, W = 96, 192
-R = 9
-A_POS = (48, 50)  # (row, col) of the moving, silent disk in frame t
-B_POS = (48, 142)  # the still, sounding disk
+H, W = 128, 384
+R = 16
+A_POS = (64, 64)  # (row, col) of the moving, silent disk in frame t
+B_POS = (64, 319)  # mirror image of A's position  # the still, sounding disk
 SHIFT = 3  # pixels A moves to the right between t and t+1
 FS, T = 44100, 4410
 ORDER = 3
 
 
 def _texture(seed: int = 0) -> torch.Tensor:
+    """Smooth grey random texture (R = G = B, so its colour opponency is exactly zero), mirror-
+    symmetric about the centre column so that A and B sit in equivalent surroundings."""
     g = torch.Generator().manual_seed(seed)
-    t = torch.rand(1, 1, H // 8, W // 8, generator=g)
+    t = torch.rand(1, 1, H // 4, W // 4, generator=g)
     t = torch.nn.functional.interpolate(t, size=(H, W), mode="bicubic", align_corners=False)
-    return 0.42 + 0.08 * (t - t.mean()) / t.std()
+    t = 0.5 * (t + t.flip(-1))
+    return (0.25 + 0.04 * (t - t.mean()) / t.std()).repeat(1, 3, 1, 1)
 
 
 def _frame(a_col: int) -> torch.Tensor:
-    grey = _texture()
-    img = grey.repeat(1, 3, 1, 1)
+    img = _texture()
     yy, xx = torch.meshgrid(torch.arange(H).float(), torch.arange(W).float(), indexing="ij")
-    for (r, c) in ((A_POS[0], a_col), B_POS):
+    # Same intensity (0.467) and shape; A is red (only RG > 0), B green (only GR > 0).
+    for (r, c), rgb in (((A_POS[0], a_col), (1.0, 0.1, 0.3)), (B_POS, (0.1, 1.0, 0.3))):
         disk = ((yy - r) ** 2 + (xx - c) ** 2) <= R * R
-        img[0, 0][disk], img[0, 1][disk], img[0, 2][disk] = 0.9, 0.1, 0.1
+        for ch in range(3):
+            img[0, ch][disk] = rgb[ch]
     return img.clamp(0, 1)
 
 
