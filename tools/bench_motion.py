@@ -8,8 +8,9 @@ texture rotated by 2 degrees), prints the best-of-N wall time per pair of
 - ``DIS``: ``OpticalFlow("opencv-dis")`` (preset "medium"),
 - ``Farneback``: ``OpticalFlow("opencv-farneback")``,
 
-the ratios torch / DIS and torch / Farnebäck measured in the same run, the CPU time per pair and
-the load average (other work on the machine inflates wall times; the ratios are steadier).
+the ratios torch / DIS and torch / Farnebäck measured in the same run, the single-thread CPU time
+per pair and the load average (other work on the machine inflates wall times, most of all for
+many small multi-threaded torch ops; the single-thread CPU times and the ratios are steadier).
 Budget of the torch flow inside the 10 frames/s AVSM1 model at 512x256: about 25 ms per pair.
 """
 from __future__ import annotations
@@ -43,30 +44,37 @@ def _pair(h: int, w: int) -> tuple:
     return f0.contiguous(), f1.contiguous()
 
 
-def _time(fn, f0, f1, repeats: int) -> tuple:
-    """(best wall seconds, CPU seconds of that call) over ``repeats`` calls after one warm-up."""
+def _time(fn, f0, f1, repeats: int, warmup: int = 3) -> tuple:
+    """(best wall seconds, best process CPU seconds) over ``repeats`` calls after ``warmup`` calls."""
     with torch.no_grad():
-        fn(f0, f1)
-        best, cpu = math.inf, math.inf
+        for _ in range(warmup):  # (TorchScript's profiling executor optimises on the 2nd/3rd call)
+            fn(f0, f1)
+        wall, cpu = math.inf, math.inf
         for _ in range(repeats):
             c0, t0 = time.process_time(), time.perf_counter()
             fn(f0, f1)
             t1, c1 = time.perf_counter(), time.process_time()
-            if t1 - t0 < best:
-                best, cpu = t1 - t0, c1 - c0
-    return best, cpu
+            wall, cpu = min(wall, t1 - t0), min(cpu, c1 - c0)
+    return wall, cpu
 
 
-def run(threads: int = 2) -> None:
-    torch.set_num_threads(threads)
+def _set_threads(n: int) -> None:
+    torch.set_num_threads(n)
     try:
         import cv2
 
-        cv2.setNumThreads(threads)
+        cv2.setNumThreads(n if n > 1 else 0)  # 0: OpenCV runs in the calling thread
     except ImportError:  # pragma: no cover
         pass
+
+
+def run(threads: int = 2) -> None:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"== motion: optical flow per frame pair, float32 RGB, CPU, {threads} threads (load average {load:.1f}) ==")
+    print(
+        f"== motion: optical flow per frame pair, float32 RGB, CPU (load average {load:.1f}) ==\n"
+        f"   wall: best of N with {threads} threads; cpu1: best CPU time of one call on 1 thread "
+        "(steadier than wall time on a busy machine)"
+    )
     methods = [
         ("torch", OpticalFlow()),
         ("torch (scripted)", torch.jit.script(OpticalFlow())),
@@ -76,14 +84,17 @@ def run(threads: int = 2) -> None:
     for h, w in SIZES:
         f0, f1 = _pair(h, w)
         repeats = 10 if h * w <= 256 * 512 else 5
-        res = {name: _time(m, f0, f1, repeats) for name, m in methods}
+        _set_threads(threads)
+        wall = {name: _time(m, f0, f1, repeats)[0] for name, m in methods}
+        _set_threads(1)
+        cpu1 = {name: _time(m, f0, f1, repeats)[1] for name, m in methods}
+        _set_threads(threads)
         print(f"{w}x{h}:")
-        for name, (sec, cpu) in res.items():
-            print(f"  {name:<17} {sec * 1e3:8.1f} ms/pair  (CPU {cpu * 1e3:7.1f} ms)  {1 / sec:6.1f} pairs/s")
-        t = res["torch"][0]
+        for name, _ in methods:
+            print(f"  {name:<17} wall {wall[name] * 1e3:7.1f} ms/pair ({1 / wall[name]:5.1f} pairs/s)   cpu1 {cpu1[name] * 1e3:7.1f} ms")
         print(
-            f"  ratios: torch / DIS = {t / res['DIS'][0]:.2f}, torch / Farneback = {t / res['Farneback'][0]:.2f}, "
-            f"scripted / torch = {res['torch (scripted)'][0] / t:.2f}",
+            f"  ratios torch / DIS: wall {wall['torch'] / wall['DIS']:.2f}, cpu1 {cpu1['torch'] / cpu1['DIS']:.2f};  "
+            f"torch / Farneback: wall {wall['torch'] / wall['Farneback']:.2f}, cpu1 {cpu1['torch'] / cpu1['Farneback']:.2f}",
             flush=True,
         )
 

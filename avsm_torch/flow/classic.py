@@ -226,7 +226,8 @@ class ClassicFlow(nn.Module):
     Shape:
         frame0, frame1: (B, 3, H, W) RGB or (B, 1, H, W) grey; uint8 (0..255) or float in [0, 1].
         Output: (B, 2, H, W), (u, v) = (right, down) in pixels per frame at frame resolution;
-        float32 for uint8/float16/bfloat16/float32 input, float64 for float64 input.
+        float32 for uint8/float16/bfloat16/float32 input, float64 for float64 input. The flow is
+        computed without autograd (it is not a differentiable function of the frames).
 
     Example:
         >>> f0 = torch.rand(1, 3, 64, 96)
@@ -284,12 +285,15 @@ class ClassicFlow(nn.Module):
         dtype = work_dtype(frame0.dtype)
         i0 = to_grey(frame0, dtype)
         i1 = to_grey(frame1, dtype)
-        if torch.jit.is_scripting() or not self.jit:
-            return classic_flow(
-                i0, i1, self.finest_level, self.min_size, self.max_levels, self.warps, self.iterations,
-                self.irls_steps, self.smoothness, self.eps_data, self.eps_smooth, self.median,
-            )
-        return self._compiled_forward(i0, i1)
+        with torch.no_grad():  # median filtering and re-weighting: not a differentiable map
+            if torch.jit.is_scripting() or not self.jit:
+                flow = classic_flow(
+                    i0, i1, self.finest_level, self.min_size, self.max_levels, self.warps, self.iterations,
+                    self.irls_steps, self.smoothness, self.eps_data, self.eps_smooth, self.median,
+                )
+            else:
+                flow = self._compiled_forward(i0, i1)
+        return flow
 
     @torch.jit.unused
     def _compiled_forward(self, i0: Tensor, i1: Tensor) -> Tensor:
