@@ -318,6 +318,8 @@ def test_raft_from_local_weights(raft_weights, pair):
     assert odd.shape == (1, 2, 61, 90)
     of.train()
     assert not of.estimator.net.training  # fixed weights: always eval
+    with pytest.raises(RuntimeError, match="not TorchScript-scriptable"):
+        torch.jit.script(of)
 
 
 def test_raft_needs_a_local_file(tmp_path, raft_weights):

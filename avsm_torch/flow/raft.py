@@ -3,7 +3,8 @@
 ``RAFTFlow`` builds ``torchvision.models.optical_flow.raft_small`` or ``raft_large`` with
 ``weights=None`` and loads the state dict the user points to with ``weights_path``; it never
 downloads anything. (torchvision's published checkpoints are such state dicts: fetch one yourself
-and pass its path.) The network always runs in eval mode.
+and pass its path.) The network always runs in eval mode, without autograd, and the backend is not
+TorchScript-scriptable.
 """
 from __future__ import annotations
 
@@ -71,6 +72,12 @@ class RAFTFlow(nn.Module):
         self.model = model
         self.weights_path = path
         self.num_flow_updates = int(num_flow_updates)
+
+    def __prepare_scriptable__(self) -> "RAFTFlow":
+        raise RuntimeError(
+            "the RAFT flow backend is not TorchScript-scriptable (host-side padding and weight loading); "
+            "use backend='torch' for a scriptable model"
+        )
 
     def train(self, mode: bool = True) -> "RAFTFlow":
         """Fixed weights: the network stays in eval mode whatever ``mode`` says."""
