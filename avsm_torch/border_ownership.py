@@ -58,11 +58,20 @@ class BorderOwnership(nn.Module):
         kp_t = torch.from_numpy(kp)[:, None]
         km_t = torch.from_numpy(km)[:, None]
         self.fast = float(w_opp) == 1.0
-        if self.fast:
-            w_l = torch.cat([kp_t + km_t, kp_t - km_t], 0)  # applied to (L - D) and (L + D)
-        else:
-            w_l = torch.cat([kp_t, km_t], 0)  # applied to L and to D
-        self.register_buffer("weight", w_l.clone(), persistent=False)
+        # One dense correlation of the two input planes with all side kernels as output channels
+        # (zero blocks where an output does not read a plane): many outputs suit CPU convolution.
+        n = kp_t.shape[0]
+        if self.fast:  # inputs (L - D, L + D); outputs (L-D)⋆(K⁺+K⁻) then (L+D)⋆(K⁺-K⁻)
+            w_l = torch.zeros(2 * n, 2, kp.shape[1], kp.shape[2], dtype=torch.float64)
+            w_l[:n, 0] = (kp_t + km_t)[:, 0]
+            w_l[n:, 1] = (kp_t - km_t)[:, 0]
+        else:  # inputs (L, D); outputs L⋆K⁺, L⋆K⁻, D⋆K⁺, D⋆K⁻
+            w_l = torch.zeros(4 * n, 2, kp.shape[1], kp.shape[2], dtype=torch.float64)
+            w_l[:n, 0] = kp_t[:, 0]
+            w_l[n : 2 * n, 0] = km_t[:, 0]
+            w_l[2 * n : 3 * n, 1] = kp_t[:, 0]
+            w_l[3 * n :, 1] = km_t[:, 0]
+        self.register_buffer("weight", w_l, persistent=False)
         self.n_orient = kp.shape[0]
         self.pad = half
         self.base = float(scale_weight_base)
@@ -73,15 +82,12 @@ class BorderOwnership(nn.Module):
     def side_activity(self, light: Tensor, dark: Tensor) -> Tensor:
         """Side products of one level, (B, S, P, H, W): P = 2·n_orient (fast) or 4·n_orient."""
         b, s, h, w = light.shape[0], light.shape[1], light.shape[2], light.shape[3]
-        n = self.n_orient
-        wt = self.weight.to(light.dtype)
         if self.fast:
-            a = F.conv2d((light - dark).reshape(b * s, 1, h, w), wt[:n], padding=self.pad)
-            c = F.conv2d((light + dark).reshape(b * s, 1, h, w), wt[n:], padding=self.pad)
-            return torch.cat([a, c], 1).reshape(b, s, 2 * n, h, w)
-        lp = F.conv2d(light.reshape(b * s, 1, h, w), wt, padding=self.pad)
-        dp = F.conv2d(dark.reshape(b * s, 1, h, w), wt, padding=self.pad)
-        return torch.cat([lp, dp], 1).reshape(b, s, 4 * n, h, w)
+            x = torch.stack([light - dark, light + dark], 2)
+        else:
+            x = torch.stack([light, dark], 2)
+        y = F.conv2d(x.reshape(b * s, 2, h, w), self.weight.to(light.dtype), padding=self.pad)
+        return y.reshape(b, s, self.weight.shape[0], h, w)
 
     def accumulate(self, side: List[Tensor]) -> List[Tensor]:
         """Ṽ^k = Σ_{l>=k} base^(l-1) · Z_nn(V^l; size_k) for every target level k.

@@ -62,6 +62,11 @@ class CentreSurround(nn.Module):
         self.ori_pad_h = bank.shape[1] // 2
         self.ori_pad_w = bank.shape[2] // 2
 
+    @torch.jit.unused
+    def kernel_list(self) -> List[Tensor]:
+        """The DoG kernel, then the orientation Gabors (zero-padded to a common size)."""
+        return [self.dog[0, 0]] + [self.ori[i, 0] for i in range(self.ori.shape[0])]
+
     def forward(self, p: Tensor) -> Tensor:
         b, h, w = p.shape[0], p.shape[2], p.shape[3]
         parts: List[Tensor] = []

@@ -71,8 +71,20 @@ class EdgeEnergy(nn.Module):
         self.banks = nn.ModuleList(
             [_SameShapeGabors([kernels[o][0] for o in m], [kernels[o][1] for o in m]) for m in members]
         )
+        self.members: List[List[int]] = [list(m) for m in members]
         order = [o for m in members for o in m]
         self.register_buffer("order", torch.tensor([order.index(o) for o in range(self.n_orient)]), persistent=False)
+
+    @torch.jit.unused
+    def kernel_list(self) -> List[Tensor]:
+        """The 2·n_orient kernels in output order: even θ_0..θ_{n-1}, then odd θ_0..θ_{n-1}."""
+        even: Dict[int, Tensor] = {}
+        odd: Dict[int, Tensor] = {}
+        for bank, m in zip(self.banks, self.members):
+            for j, o in enumerate(m):
+                even[o] = bank.weight[j, 0]
+                odd[o] = bank.weight[len(m) + j, 0]
+        return [even[o] for o in range(self.n_orient)] + [odd[o] for o in range(self.n_orient)]
 
     def forward(self, p: Tensor) -> Tensor:
         b, u, h, w = p.shape[0], p.shape[1], p.shape[2], p.shape[3]

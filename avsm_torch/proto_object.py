@@ -16,6 +16,7 @@ from .centre_surround import CentreSurround
 from .edges import EdgeEnergy
 from .filters import dog_kernel, zero_crossing_radius
 from .grouping import Grouping
+from .level_bank import LevelFilterBank
 from .merge import AcrossScaleMerge
 from .normalization import cs_normalize, itti_normalize
 from .pyramid import ImagePyramid
@@ -122,6 +123,7 @@ class ProtoObjectCore(nn.Module):
             gabor_nstds,
         )
         self.edges = EdgeEnergy(orientations_deg, edge_lambda, edge_sigma_factor, edge_gamma, gabor_nstds)
+        self.level_bank = LevelFilterBank(self.cs, self.edges)
         self.bo = BorderOwnership(orientations_deg, r0, r0, bo_vm_halfsize_factor, bo_scale_weight_base, bo_alpha, bo_w_opp)
         self.grouping = Grouping(orientations_deg, r0, r0, bo_vm_halfsize_factor, group_w_b)
         self.merge = AcrossScaleMerge(collapse_level)
@@ -152,12 +154,13 @@ class ProtoObjectCore(nn.Module):
         dark: List[Tensor] = []
         edges: List[Tensor] = []
         for p in pyr:
-            with torch.autograd.profiler.record_function("avsm.centre_surround"):
-                lt, dk = cs_normalize(self.cs(p), self.norm_m)
+            with torch.autograd.profiler.record_function("avsm.cs_and_edges"):
+                s, c = self.level_bank(p)
+            with torch.autograd.profiler.record_function("avsm.cs_normalization"):
+                lt, dk = cs_normalize(s, self.norm_m)
             light.append(lt)
             dark.append(dk)
-            with torch.autograd.profiler.record_function("avsm.edges"):
-                edges.append(self.edges(p).index_select(1, self.sub_source))
+            edges.append(c.index_select(1, self.sub_source))
         with torch.autograd.profiler.record_function("avsm.border_ownership"):
             bps, bms = self.bo(light, dark, edges)
         per_level: List[Tensor] = []
