@@ -405,9 +405,11 @@ def test_bad_input_gets_clear_errors(pair):
     for call, err, msg in cases:
         with pytest.raises(err, match=msg):
             call()
-    scripted = torch.jit.script(of)
-    with pytest.raises(Exception, match="frame1: expected the shape"):  # the same checks inside TorchScript
-        scripted(f0, f1[..., :-1])
+    scripted = torch.jit.script(of)  # the same checks inside TorchScript
+    for bad0, bad1, msg in ((f0, f1[..., :-1], "frame1: expected the shape"), (f0, f1 * torch.nan, "frame1: expected finite"),
+                            (f0 * 255, f1, r"frame0: expected float values in \[0, 1\]")):
+        with pytest.raises(Exception, match=msg):
+            scripted(bad0, bad1)
     stream = MotionStream(mm)
     stream.push(f0)
     with pytest.raises(ValueError, match="frame: expected the shape"):

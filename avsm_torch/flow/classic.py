@@ -60,6 +60,7 @@ def _warp_step(
     b: Tensor,
     base: Tensor,
     limit: Tensor,
+    to_norm: Tensor,
     flow: Tensor,
     iterations: int,
     irls_steps: int,
@@ -73,7 +74,8 @@ def _warp_step(
     Args:
         a: (B, 1, H, W) β₃-smoothed reference frame I₀.
         b: (B, 1, H, W) second frame I₁ (warped with β₃ quasi-interpolation).
-        base: (1, 2, H, W) pixel coordinates (x, y); limit: (1, 2, 1, 1) = (W - 1, H - 1).
+        base: (1, 2, H, W) pixel coordinates (x, y); limit: (1, 2, 1, 1) = (W - 1, H - 1);
+        to_norm: (1, 2, 1, 1) pixel -> ``grid_sample`` scale.
         flow: (B, 2, H, W) current flow.
 
     Returns:
@@ -81,7 +83,7 @@ def _warp_step(
     """
     coords = base + flow
     valid = ((coords >= 0) & (coords <= limit)).all(dim=1, keepdim=True).to(a.dtype)
-    bw = warp_bspline(b, coords)
+    bw = warp_bspline(b, coords, to_norm)
     g = _derivatives((a + bw).mul_(0.5)).mul_(valid)  # (I_x, I_y)
     it = (bw - a).mul_(valid)
     gg = g * g  # (I_x², I_y²)
@@ -169,15 +171,16 @@ def classic_flow(
         ys = torch.arange(h, dtype=p.dtype, device=p.device).view(1, 1, h, 1).expand(1, 1, h, w)
         xs = torch.arange(w, dtype=p.dtype, device=p.device).view(1, 1, 1, w).expand(1, 1, h, w)
         base = torch.cat([xs, ys], 1)
+        limit = base[:, :, h - 1 : h, w - 1 : w]  # (W - 1, H - 1), made on the device
+        to_norm = 2.0 / limit.clamp(min=1.0)
         # I0 through the very warp that samples I1 (at zero flow it is the [1, 4, 1] / 6 smoothing,
         # bspline_smooth, up to rounding): identical frames then give an exactly zero I_t, so a still
         # scene has an exactly zero flow, not rounding noise.
-        a = warp_bspline(p[:, 0:1], base.expand(b, 2, h, w))
-        limit = torch.tensor([w - 1.0, h - 1.0], dtype=p.dtype, device=p.device).view(1, 2, 1, 1)
+        a = warp_bspline(p[:, 0:1], base.expand(b, 2, h, w), to_norm)
         n_warps = warps[min(lvl, len(warps) - 1)]
         n_iter = iterations[min(lvl, len(iterations) - 1)]
         for _ in range(n_warps):
-            flow = _warp_step(a, bb, base, limit, flow, n_iter, irls_steps, lam, eps_d, eps_s, median)
+            flow = _warp_step(a, bb, base, limit, to_norm, flow, n_iter, irls_steps, lam, eps_d, eps_s, median)
     for i in range(len(sizes) - 2, -1, -1):
         flow = upsample_flow2(flow, sizes[i][0], sizes[i][1])
     return flow

@@ -8,6 +8,7 @@ estimators only ever see clean ``(B, 1, H, W)`` float tensors.
 """
 from __future__ import annotations
 
+import math
 from typing import Optional
 
 import torch
@@ -38,10 +39,11 @@ def check_frame(x: Tensor, name: str = "frame") -> None:
         return
     if not x.is_floating_point():
         raise TypeError(f"{name}: expected dtype uint8 (0..255) or floating point in [0, 1], got {x.dtype}")
-    if not bool(torch.isfinite(x).all()):
+    mn, mx = torch.aminmax(x)  # one pass; NaN propagates, inf shows as out of range
+    lo = float(mn)
+    hi = float(mx)
+    if math.isnan(lo) or math.isnan(hi) or math.isinf(lo) or math.isinf(hi):  # (x != x is folded away in TorchScript)
         raise ValueError(f"{name}: expected finite values, got NaN or inf")
-    lo = float(x.min())
-    hi = float(x.max())
     if lo < -0.05 or hi > 1.05:  # FLOAT_RANGE_TOL (TorchScript reads no module globals)
         raise ValueError(
             f"{name}: expected float values in [0, 1] (pass uint8 for 0..255 images), got range [{lo}, {hi}]"

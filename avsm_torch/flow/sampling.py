@@ -17,7 +17,7 @@ bilinear x2 upsampling with ``align_corners=False`` used for the flow.
 """
 from __future__ import annotations
 
-from typing import Tuple
+from typing import Optional, Tuple
 
 import torch
 import torch.nn.functional as F
@@ -62,20 +62,24 @@ def _bspline_taps(c: Tensor, to_norm: Tensor) -> Tuple[Tensor, Tensor, Tensor]:
     return g0, p0, p1
 
 
-def warp_bspline(img: Tensor, coords: Tensor) -> Tensor:
+def warp_bspline(img: Tensor, coords: Tensor, to_norm: Optional[Tensor] = None) -> Tensor:
     """Sample ``img`` at ``coords`` with cubic B-spline quasi-interpolation (replicate border).
 
     Args:
         img: (B, 1, H, W) image.
         coords: (B, 2, H, W) positions (x, y) in pixels of ``img`` (pixel centres at integers).
+        to_norm: optional (1, 2, 1, 1) = (2 / max(W - 1, 1), 2 / max(H - 1, 1)) on the device,
+            to avoid building it from host numbers on every call.
 
     Returns:
         (B, 1, H, W) the β₃-smoothed image at ``coords``.
     """
     b, h, w = coords.shape[0], coords.shape[2], coords.shape[3]
-    ih, iw = img.shape[2], img.shape[3]
-    to_norm = torch.tensor([2.0 / max(iw - 1, 1), 2.0 / max(ih - 1, 1)], dtype=coords.dtype, device=coords.device)
-    g0, p0, p1 = _bspline_taps(coords, to_norm.view(1, 2, 1, 1))
+    if to_norm is None:
+        ih, iw = img.shape[2], img.shape[3]
+        to_norm = torch.tensor([2.0 / max(iw - 1, 1), 2.0 / max(ih - 1, 1)], dtype=coords.dtype, device=coords.device)
+        to_norm = to_norm.view(1, 2, 1, 1)
+    g0, p0, p1 = _bspline_taps(coords, to_norm)
     p = torch.stack([p0, p1], 1)  # (B, 2 fetch, 2 axis, H, W)
     px = p[:, :, 0].unsqueeze(1).expand(b, 2, 2, h, w)  # x fetch varies along dim 2
     py = p[:, :, 1].unsqueeze(2).expand(b, 2, 2, h, w)  # y fetch varies along dim 1
