@@ -1,7 +1,7 @@
 """Torch-native dense optical flow in the family of Sun, Roth & Black (2010), "Secrets of optical
 flow estimation and their principles" (the estimator the seed paper used for its motion channel).
 
-The method ("Classic-C + median" in that paper's terms):
+The method (that paper's "Classic-C": Charbonnier penalties, with the median step):
 
 - **Energy.** E(u, v) = Σ ρ_D(I₁(x + w) − I₀(x)) + λ Σ [ρ_S(∂ₓu) + ρ_S(∂ᵧu) + ρ_S(∂ₓv) + ρ_S(∂ᵧv)],
   with the Charbonnier penalty ρ(z) = sqrt(z² + ε²) for both terms (ε_D on intensity in [0, 1],
@@ -23,6 +23,13 @@ The method ("Classic-C + median" in that paper's terms):
 - **Working resolution.** The finest level that is estimated is ``finest_level`` (default 1: half
   resolution, like DIS's ``finest_scale``), and the flow is upsampled bilinearly to the frame. The
   frame is smoothed by the pyramid filter before that level, which also reduces aliasing.
+
+Where it departs from Sun et al.'s MATLAB code (for speed on the CPU, each checked against the
+synthetic sequences of ``tests/test_motion.py``): no graduated non-convexity and no texture
+decomposition of the frames; a fixed number of block-Jacobi sweeps instead of an exact sparse solve
+per re-weighting; β₃ quasi-interpolation instead of bicubic warping (bicubic in ``grid_sample`` is
+biased, see :mod:`.sampling`); the separable 5x5 median instead of the exact one (``"exact5"``
+is available); estimation at half resolution by default.
 
 Everything is batched, device-agnostic, float32 or float64, and TorchScript-scriptable. In eager
 mode the numerical core runs through a TorchScript-compiled copy of the same function (compiled
