@@ -75,15 +75,23 @@ class Grouping(nn.Module):
         return min(h, w) >= self.fft_min_side
 
     def _exact(self, x: Tensor) -> Tensor:
-        g = F.conv2d(x, self.weight.to(x.dtype), groups=x.shape[1])
-        return torch.relu(g).sum(dim=1)
+        """Σ_c [X_c ⋆ K_c]₊ over the 2n planes of x (N, 2n, h', w'), valid mode.
+
+        Runs as one dense correlation of every plane with all 2n kernels (the cheap form on the
+        CPU, where depthwise convolution is slow) and keeps the matching plane/kernel pairs.
+        """
+        n2, hp, wp = x.shape[1], x.shape[2], x.shape[3]
+        y = F.conv2d(x.reshape(-1, 1, hp, wp), self.weight.to(x.dtype))
+        y = y.reshape(x.shape[0], n2, n2, y.shape[-2], y.shape[-1]).diagonal(dim1=1, dim2=2)
+        return torch.relu(y).sum(dim=-1)
 
     def _terms(self, bp: Tensor, bm: Tensor, pos: Tensor, neg: Tensor, c: Tensor, pad: List[int]) -> Tensor:
         """Rectified sum of the terms on (a part of) the level: pad_rep(E) − pad_const(I, c), correlated."""
         b, s, n, h, w = bp.shape[0], bp.shape[1], bp.shape[2], bp.shape[3], bp.shape[4]
-        zero = torch.zeros_like(bp)
-        exc = torch.cat([torch.where(pos, bp, zero), torch.where(neg, bm, zero)], 2).reshape(b * s, 2 * n, h, w)
-        inh = (self.w_b * torch.cat([torch.where(pos, bm, zero), torch.where(neg, bp, zero)], 2)).reshape(b * s, 2 * n, h, w)
+        exc = torch.cat([torch.where(pos, bp, 0.0), torch.where(neg, bm, 0.0)], 2).reshape(b * s, 2 * n, h, w)
+        inh = torch.cat([torch.where(pos, bm, 0.0), torch.where(neg, bp, 0.0)], 2).reshape(b * s, 2 * n, h, w)
+        if self.w_b != 1.0:
+            inh = inh * self.w_b
         border = F.pad(torch.zeros(1, 1, h, w, dtype=bp.dtype, device=bp.device), pad, value=1.0)
         return self._exact(F.pad(exc, pad, mode="replicate") - (F.pad(inh, pad) + c * border))
 
@@ -91,8 +99,7 @@ class Grouping(nn.Module):
         b, s, n, h, w = bp.shape[0], bp.shape[1], bp.shape[2], bp.shape[3], bp.shape[4]
         p = self.pad
         q = 2 * p
-        zero = torch.zeros_like(delta)
-        planes = torch.cat([torch.where(pos, delta, zero), torch.where(neg, -delta, zero)], 2)
+        planes = torch.cat([torch.where(pos, delta, 0.0), torch.where(neg, -delta, 0.0)], 2)
         g = torch.relu(self.spectral(F.pad(planes.reshape(b * s, 2 * n, h, w), [p, p, p, p])))
         top = self._terms(bp[..., :q, :], bm[..., :q, :], pos[..., :q, :], neg[..., :q, :], c, [p, p, p, 0])
         bottom = self._terms(bp[..., h - q :, :], bm[..., h - q :, :], pos[..., h - q :, :], neg[..., h - q :, :], c, [p, p, 0, p])
@@ -107,15 +114,22 @@ class Grouping(nn.Module):
     def forward(self, bp: Tensor, bm: Tensor) -> Tensor:
         b, s, n, h, w = bp.shape[0], bp.shape[1], bp.shape[2], bp.shape[3], bp.shape[4]
         delta = bp - bm
-        winner = delta.abs().argmax(dim=2, keepdim=True)  # ties → lowest orientation index
-        orient = torch.arange(n, device=bp.device).view(1, 1, n, 1, 1)
-        won = orient == winner
+        # Winner-take-all over orientations by running comparisons (strict '>': ties keep the
+        # lowest orientation index); cheaper than argmax over a short middle axis.
+        mag = delta.abs()
+        best = mag[:, :, 0]
+        winner = torch.zeros(b, s, h, w, dtype=torch.long, device=bp.device)
+        for o in range(1, n):
+            better = mag[:, :, o] > best
+            best = torch.where(better, mag[:, :, o], best)
+            winner = torch.where(better, o, winner)
+        won = torch.arange(n, device=bp.device).view(1, 1, n, 1, 1) == winner.unsqueeze(2)
         pos = won & (delta > 0)
         neg = won & (delta < 0)
         # Constant padding value of each inhibitory map: its maximum over the whole level.
-        zero = torch.zeros_like(bp)
-        c = self.w_b * torch.cat([torch.where(pos, bm, zero), torch.where(neg, bp, zero)], 2)
-        c = c.reshape(b * s, 2 * n, h, w).amax(dim=(-2, -1), keepdim=True)
+        cp = torch.where(pos, bm, 0.0).amax(dim=(-2, -1), keepdim=True)
+        cn = torch.where(neg, bp, 0.0).amax(dim=(-2, -1), keepdim=True)
+        c = (self.w_b * torch.cat([cp, cn], 2)).reshape(b * s, 2 * n, 1, 1)
         if self._use_fft(bp, h, w):
             g = self._fast(bp, bm, delta, pos, neg, c)
         else:
