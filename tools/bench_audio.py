@@ -60,6 +60,9 @@ def run(threads: int = 2) -> None:
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"[audio] torch {torch.__version__}, {threads} threads, load average {load:.1f}; order {ORDER}, "
           f"grid {bf.n_el}x{bf.n_az}, frames {T} samples @ {FS} Hz, band bins 30..650")
+    if load > (os.cpu_count() or 1) - 0.5:
+        print(f"[audio] note: the machine is busy (load {load:.1f} on {os.cpu_count()} CPUs): wall-clock rates are "
+              "lower bounds; the per-CPU-second rates are the cost of the work itself")
     with torch.inference_mode():
         for batch in (1, 10, 30):
             sh = torch.randn(batch, (ORDER + 1) ** 2, T, generator=gen)
@@ -76,13 +79,13 @@ def run(threads: int = 2) -> None:
             fps_quad, _ = _rate(lambda: bf.power_from_covariance(r), batch)
             fps_enc, _ = _rate(lambda: enc(mics), batch)
             fps_chain, cpu_chain = _rate(lambda: bf(enc(mics)), batch)
-            fps_fused, _ = _rate(lambda: bf.power_from_covariance(bf.covariance_from_spectrum(*enc.band_spectrum(mics), T)), batch)
+            fps_fused, cpu_fused = _rate(lambda: bf.power_from_covariance(bf.covariance_from_spectrum(*enc.band_spectrum(mics), T)), batch)
             fps_full, _ = _rate(lambda: warp(bf(enc(mics))), batch)
             tag = " (= one second of video)" if batch == 10 else ""
             print(f"[audio] batch {batch:2d}{tag}: beamformer {fps_bf:6.0f} frames/s (target 500; {cpu_bf:5.0f} per CPU-s; "
                   f"dense-steering baseline {fps_dense:5.0f}/s -> x{fps_bf / fps_dense:.1f}; map from R alone {fps_quad:6.0f}/s)")
             print(f"[audio] batch {batch:2d}{tag}: encoder 64 mics {fps_enc:6.0f}/s | encoder+beamformer {fps_chain:6.0f} frames/s "
-                  f"(target 200; {cpu_chain:5.0f} per CPU-s; fused spectrum path {fps_fused:6.0f}/s) | "
+                  f"(target 200; {cpu_chain:5.0f} per CPU-s; fused spectrum path {fps_fused:6.0f}/s, {cpu_fused:5.0f} per CPU-s) | "
                   f"+ SphereToImage 256x512 {fps_full:6.0f}/s")
 
 if __name__ == "__main__":
