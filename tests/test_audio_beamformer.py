@@ -544,5 +544,9 @@ def test_fused_spectrum_path_equals_the_chain(window):
         chain = bf(enc(x))
         fused = bf.power_from_covariance(bf.covariance_from_spectrum(*enc.band_spectrum(x), T))
         torch.testing.assert_close(fused, chain, rtol=1e-12, atol=1e-14 * float(chain.max()))
+    # TorchScript: encoder forward and the fused methods
+    se, sb = torch.jit.script(enc), torch.jit.script(bf)
+    torch.testing.assert_close(se(x), enc(x), rtol=0, atol=0)
+    torch.testing.assert_close(sb.power_from_covariance(sb.covariance_from_spectrum(*se.band_spectrum(x), T)), fused, rtol=0, atol=0)
     with pytest.raises(ValueError, match="spec: expected 25 SH channels"):
         bf.covariance_from_spectrum(torch.zeros(1, 16, 621, dtype=torch.complex128), 30, T)
