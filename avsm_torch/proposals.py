@@ -289,6 +289,8 @@ class ProtoObjectProposer(nn.Module):
                 f"of the image the model saw"
             )
         for k, g in enumerate(grouping):
+            if not g.is_floating_point():
+                raise TypeError(f"grouping: expected floating-point tensors, got {g.dtype} at level {k + 1}")
             if g.dim() != 4 or g.shape[0] != saliency.shape[0]:
                 raise ValueError(
                     f"grouping: expected level {k + 1} of shape (B={saliency.shape[0]}, C, h, w), got {list(g.shape)}"
@@ -404,10 +406,10 @@ class ProtoObjectProposer(nn.Module):
             right = sp[:, 1:-1, 2:][sel]
             up = sp[:, :-2, 1:-1][sel]
             down = sp[:, 2:, 1:-1][sel]
-            x1c = self._edge(px, vals, left, t, True, 0.0, w, self.wrap)
-            x2c = self._edge(px, vals, right, t, False, 0.0, w, self.wrap)
-            y1c = self._edge(py, vals, up, t, True, 0.0, h, False)
-            y2c = self._edge(py, vals, down, t, False, 0.0, h, False)
+            x1c = self._edge(px, vals, left, t, True, w, self.wrap)
+            x2c = self._edge(px, vals, right, t, False, w, self.wrap)
+            y1c = self._edge(py, vals, up, t, True, h, False)
+            y2c = self._edge(py, vals, down, t, False, h, False)
             if self.wrap:
                 # each component's columns are unwrapped after its largest circular gap
                 occ = torch.zeros(k, w, dtype=torch.bool, device=dev)
@@ -436,8 +438,13 @@ class ProtoObjectProposer(nn.Module):
         return torch.cat(out_b), box[:, 0], box[:, 1], box[:, 2], box[:, 3], torch.cat(out_s)
 
     @staticmethod
-    def _edge(pos: Tensor, val: Tensor, nb: Tensor, t: float, low: bool, lo: float, hi: int, wrap: bool) -> Tensor:
-        """Edge coordinate (cell units) of each component cell towards one neighbour."""
+    def _edge(pos: Tensor, val: Tensor, nb: Tensor, t: float, low: bool, hi: int, wrap: bool) -> Tensor:
+        """Edge coordinate (cell units) of each component cell towards one neighbour.
+
+        A cell whose neighbour is also above ``t`` contributes its centre; one whose neighbour is
+        below contributes the threshold crossing between the two centres; at the map border
+        (without wrap) the border itself.
+        """
         inside = nb > t
         frac = (val - t) / torch.where(val > nb, val - nb, torch.ones_like(val))
         frac = frac.clamp(0.0, 1.0)
@@ -447,7 +454,7 @@ class ProtoObjectProposer(nn.Module):
             border = pos == 0
             e = torch.where(inside, centre, edge)
             if not wrap:
-                e = torch.where(border, torch.full_like(e, lo), e)
+                e = torch.where(border, torch.zeros_like(e), e)
         else:
             edge = pos + 0.5 + frac
             centre = pos + 0.5

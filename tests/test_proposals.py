@@ -224,6 +224,11 @@ def test_scriptable_core_matches_eager(scenes):
     for x, y in zip(a, b):
         for key in ("boxes", "scores", "scale", "source", "wrapped"):
             torch.testing.assert_close(x[key], y[key])
+    # float64 maps: the same proposals (in float64)
+    c = p.propose(o.saliency.double(), [g.double() for g in o.grouping], [SIDE, SIDE])
+    for x, y in zip(a, c):
+        assert y["boxes"].dtype == torch.float64
+        torch.testing.assert_close(y["boxes"], x["boxes"].double(), atol=1e-3, rtol=0)
 
 
 # -- exact geometry on analytic pyramids ---------------------------------------------------------
