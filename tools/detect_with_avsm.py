@@ -56,8 +56,9 @@ def demo_scene(h: int = 288, w: int = 384, seed: int = 3) -> np.ndarray:
         (320, 225, 12, 15, "ellipse", (0.4, 0.4, 0.4)),
         (70, 220, 22, 16, "rect", (0.0, -0.25, 0.3)),
     ]
+    sx, sy = w / 384.0, h / 288.0  # the layout is drawn for 384 x 288 and scaled to (h, w)
     for cx, cy, a, b, kind, col in objects:
-        u, v = (x - cx) / a, (y - cy) / b
+        u, v = (x - cx * sx) / (a * sx), (y - cy * sy) / (b * sy)
         if kind == "ellipse":
             m = u**2 + v**2 <= 1
         elif kind == "rect":
@@ -160,14 +161,17 @@ def render(frame: np.ndarray, res: Dict[str, object], title: str, max_det: int, 
     right = heatmap(exact_upsample(torch.from_numpy(sal), (H * z, W * z), 8, zoom=z))
     draw_boxes(right, props, PROPOSAL_RGB)
     img = np.concatenate([left, np.full((H * z, 6, 3), 255, np.uint8), right], axis=1)
-    bar = np.full((40, img.shape[1], 3), 30, np.uint8)
-    scale = 1.2 if z == 2 else 1.0
     h, w = res["size"]
-    cv2.putText(bar, f"{title}: {len(props)} AVSM proposals (cyan), {len(dboxes)} detections (orange); "
-                f"detector input {w}x{h}; {res['seconds']:.1f} s", (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.4 * scale, (235, 235, 235), 1, cv2.LINE_AA)
-    note = "" if trained else "; untrained detector heads (no --weights): detections show the mechanics only"
-    cv2.putText(bar, "right: rescaled saliency (level 8, exact pyramid geometry) with the proposals" + note, (6, 34),
-                cv2.FONT_HERSHEY_SIMPLEX, 0.4 * scale, (235, 235, 235), 1, cv2.LINE_AA)
+    lines = [
+        f"{title}: {len(props)} AVSM proposals (cyan), {len(dboxes)} detections (orange); detector input {w}x{h}; {res['seconds']:.1f} s",
+        "right: rescaled saliency (level 8, exact pyramid geometry) with the proposals",
+    ]
+    if not trained:
+        lines.append("untrained detector heads (no --weights): the detections show the mechanics only")
+    scale = 0.48 if z == 2 else 0.4
+    bar = np.full((8 + 16 * len(lines), img.shape[1], 3), 30, np.uint8)
+    for i, text in enumerate(lines):
+        cv2.putText(bar, text, (6, 17 + 16 * i), cv2.FONT_HERSHEY_SIMPLEX, scale, (235, 235, 235), 1, cv2.LINE_AA)
     return np.concatenate([bar, img], axis=0)
 
 
@@ -192,7 +196,10 @@ def main(argv=None) -> int:
         ap.error("give an input file or --demo (not both)")
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
-    frame, title = (demo_scene(), "demo scene") if args.demo else load_input(args.input, args.time)
+    try:
+        frame, title = (demo_scene(), "demo scene") if args.demo else load_input(args.input, args.time)
+    except (FileNotFoundError, ValueError) as exc:
+        ap.error(str(exc))
     model = avsm_torch.create_model(args.model)
     det = build_detector(args.arch, args.num_classes, args.min_size, args.max_size, args.weights)
     AVSMProposalStage.attach(det, model, max_proposals=args.max_proposals)
