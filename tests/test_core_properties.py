@@ -191,3 +191,41 @@ def test_yaml_travels_with_the_package():
         assert packaged == checkout.read_text()
     cfg = avsm_torch.get_config("russell2014")
     assert cfg["pyramid"]["factor_half"] == 0.7071 and cfg["merge"]["collapse_level"] == 8
+
+
+def test_fused_level_bank_equals_stage_modules():
+    """The one-correlation level bank gives exactly the CentreSurround and EdgeEnergy maps."""
+    core = avsm_torch.create_model("russell2014", dtype="float64").core
+    p = torch.rand(2, 5, 37, 45, dtype=torch.float64)
+    s, c = core.level_bank(p)
+    assert torch.allclose(s, core.cs(p), rtol=0, atol=1e-13)
+    assert torch.allclose(c, core.edges(p), rtol=0, atol=1e-13)
+
+
+def test_border_ownership_fast_path_equals_general_formula():
+    """w_opp = 1 uses two combined correlations per orientation; the four-product formula agrees."""
+    from avsm_torch.border_ownership import BorderOwnership
+
+    fast = BorderOwnership().double()
+    general = BorderOwnership(w_opp=0.5).double()
+    general.w_opp = 1.0  # the general (four side products) path, evaluated at w_opp = 1
+    g = torch.Generator().manual_seed(1)
+    sizes = pyramid_sizes(30, 40)
+    light = [torch.rand(1, 2, h, w, generator=g, dtype=torch.float64) for h, w in sizes]
+    dark = [torch.rand(1, 2, h, w, generator=g, dtype=torch.float64) * (torch.rand(1, 2, h, w, generator=g) > 0.5) for h, w in sizes]
+    edges = [torch.rand(1, 2, 4, h, w, generator=g, dtype=torch.float64) for h, w in sizes]
+    a, b = fast(light, dark, edges), general(light, dark, edges)
+    for x, y in zip(a[0] + a[1], b[0] + b[1]):
+        assert torch.allclose(x, y, rtol=1e-12, atol=1e-10)
+
+
+def test_grouping_fft_path_equals_direct_path():
+    from avsm_torch.grouping import Grouping
+
+    g = torch.Generator().manual_seed(2)
+    bp = torch.rand(1, 2, 4, 60, 70, generator=g, dtype=torch.float64)
+    bm = torch.rand(1, 2, 4, 60, 70, generator=g, dtype=torch.float64) * 1.1
+    bm[..., 20:30, 20:30] = bp[..., 20:30, 20:30]  # Δ = 0 exactly: no contribution
+    direct = Grouping(fft="never")(bp, bm)
+    fft = Grouping(fft="always")(bp, bm)
+    assert torch.allclose(fft, direct, rtol=0, atol=1e-12 * float(direct.max()))
