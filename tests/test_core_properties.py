@@ -180,18 +180,29 @@ def test_create_model_config_handling():
     assert list(m(torch.rand(1, 3, 32, 32)).conspicuity) == ["intensity"]
 
 
-def test_yaml_travels_with_the_package():
-    """The zoo's YAML files are package data (avsm_torch.configs): they work from a wheel too."""
-    from importlib import resources
+def test_yaml_travels_with_the_package(tmp_path):
+    """The zoo's YAML files are package data (avsm_torch.configs): the *installed* package has them.
+
+    Run in a subprocess from an empty folder, so the import resolves to the installed copy (a
+    wheel or an editable install), not to the checkout on sys.path.
+    """
+    import subprocess
+    import sys
     from pathlib import Path
 
-    packaged = resources.files("avsm_torch.configs").joinpath("russell2014.yaml").read_text()
+    code = (
+        "import importlib.resources as r, avsm_torch; "
+        "print(r.files('avsm_torch.configs').joinpath('russell2014.yaml').read_text(), end=''); "
+        "assert avsm_torch.create_model('avsm1') is not None"
+    )
+    env = {k: v for k, v in __import__("os").environ.items() if k != "PYTHONPATH"}
+    res = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, env=env)
+    assert res.returncode == 0, res.stderr[-2000:]
     checkout = Path(__file__).resolve().parents[1] / "configs" / "russell2014.yaml"
     if checkout.exists():
-        assert packaged == checkout.read_text()
+        assert res.stdout == checkout.read_text()
     cfg = avsm_torch.get_config("russell2014")
     assert cfg["pyramid"]["factor_half"] == 0.7071 and cfg["merge"]["collapse_level"] == 8
-
 
 def test_fused_level_bank_equals_stage_modules():
     """The one-correlation level bank gives exactly the CentreSurround and EdgeEnergy maps."""
