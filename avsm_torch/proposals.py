@@ -88,7 +88,10 @@ def _pad_hw(x: Tensor, wrap: bool, value: float) -> Tensor:
 
 def _max3x3(x: Tensor, wrap: bool) -> Tensor:
     """3×3 max filter of (B, 1, h, w) (outside the map counts as -inf; columns circular if wrap)."""
-    return F.max_pool2d(_pad_hw(x, wrap, -math.inf), kernel_size=3, stride=1)
+    if wrap:
+        x = torch.cat([x[..., -1:], x, x[..., :1]], dim=-1)
+        return F.max_pool2d(x, kernel_size=3, stride=1, padding=[1, 0])
+    return F.max_pool2d(x, kernel_size=3, stride=1, padding=1)
 
 
 def _gather(x: Tensor, b: Tensor, iy: Tensor, ix: Tensor, wrap: bool) -> Tensor:
@@ -310,8 +313,8 @@ class ProtoObjectProposer(nn.Module):
         for g in grouping:
             g = g.to(dt)
             mean = g.mean(dim=(2, 3), keepdim=True)
-            an = torch.where(mean > 0, g / torch.where(mean > 0, mean, torch.ones_like(mean)), torch.zeros_like(g))
-            out.append(an.sum(dim=1, keepdim=True))
+            inv = torch.where(mean > 0, 1.0 / torch.where(mean > 0, mean, torch.ones_like(mean)), torch.zeros_like(mean))
+            out.append((g * inv).sum(dim=1, keepdim=True))
         return out
 
     def _profile(self, norm: List[Tensor], b: Tensor, cx: Tensor, cy: Tensor) -> Tensor:
@@ -335,16 +338,23 @@ class ProtoObjectProposer(nn.Module):
             if (k + 1) not in self.peak_levels:
                 continue
             a = norm[k]
-            amax = a.amax(dim=(2, 3), keepdim=True)
-            lowest = -_max3x3(-a, self.wrap)  # a plateau's interior is not a peak
-            peak = (a >= _max3x3(a, self.wrap)) & (a > lowest) & (a >= self.peak_threshold * amax) & (a > 0)
-            idx = peak.nonzero()
+            # the floor is > 0 even where the level is blank, so zeros are never peaks
+            floor = (self.peak_threshold * a.amax(dim=(2, 3), keepdim=True)).clamp(min=1e-30)
+            idx = ((a >= _max3x3(a, self.wrap)) & (a >= floor)).nonzero()
             if idx.shape[0] == 0:
                 continue
             b, iy, ix = idx[:, 0], idx[:, 2], idx[:, 3]
             c = a[b, 0, iy, ix]
-            dx = _parabola_offset(_gather(a, b, iy, ix - 1, self.wrap), c, _gather(a, b, iy, ix + 1, self.wrap))
-            dy = _parabola_offset(_gather(a, b, iy - 1, ix, self.wrap), c, _gather(a, b, iy + 1, ix, self.wrap))
+            left = _gather(a, b, iy, ix - 1, self.wrap)
+            right = _gather(a, b, iy, ix + 1, self.wrap)
+            up = _gather(a, b, iy - 1, ix, self.wrap)
+            down = _gather(a, b, iy + 1, ix, self.wrap)
+            # the interior of a plateau is not a peak: some 4-neighbour must be lower
+            strict = c > torch.minimum(torch.minimum(left, right), torch.minimum(up, down))
+            b, iy, ix, c = b[strict], iy[strict], ix[strict], c[strict]
+            left, right, up, down = left[strict], right[strict], up[strict], down[strict]
+            dx = _parabola_offset(left, c, right)
+            dy = _parabola_offset(up, c, down)
             pix = self.factor ** (-k)
             peak_b.append(b)
             peak_x.append((ix.to(dt) + 0.5 + dx) * pix)
