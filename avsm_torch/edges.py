@@ -30,7 +30,7 @@ class _SameShapeGabors(nn.Module):
         r = F.conv2d(x, self.weight.to(x.dtype))
         e = r[:, : self.n]
         o = r[:, self.n :]
-        return torch.sqrt(e * e + o * o)
+        return torch.hypot(e, o)
 
 
 class EdgeEnergy(nn.Module):

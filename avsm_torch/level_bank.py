@@ -66,4 +66,4 @@ class LevelFilterBank(nn.Module):
         n = self.n_orient
         e = r[:, :, self.n_cs_kernels : self.n_cs_kernels + n]
         o = r[:, :, self.n_cs_kernels + n : self.n_cs_kernels + 2 * n]
-        return s, torch.sqrt(e * e + o * o)
+        return s, torch.hypot(e, o)
