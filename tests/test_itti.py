@@ -490,6 +490,8 @@ def test_cuda_equals_cpu(model):
 # ---------------------------------------------------------------------------- config
 def test_config_mirrors_constructor_and_rejects_unknown_keys():
     cfg = yaml.safe_load((REPO / "configs" / "itti1998.yaml").read_text())
+    for zoo_key in ("name", "description", "dtype"):  # zoo metadata, read by the registry
+        cfg.pop(zoo_key)
     params = [p for p in inspect.signature(Itti1998.__init__).parameters if p != "self"]
     assert sorted(cfg) == sorted(params)
     defaults = {p: v.default for p, v in inspect.signature(Itti1998.__init__).parameters.items() if p != "self"}
