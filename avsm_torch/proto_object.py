@@ -21,7 +21,7 @@ from .merge import AcrossScaleMerge
 from .normalization import cs_normalize, itti_normalize
 from .pyramid import ImagePyramid
 
-__all__ = ["SubChannelLayout", "ProtoObjectCore", "ProtoObjectMaps"]
+__all__ = ["SubChannelLayout", "ProtoObjectCore", "ProtoObjectMaps", "MAP_SLOTS", "layout_for"]
 
 
 class SubChannelLayout(NamedTuple):
@@ -40,6 +40,30 @@ class SubChannelLayout(NamedTuple):
     ori_map: int
     ori_channel: int
     n_channels: int
+
+
+# Input-map slots of the zoo's models: 0 = I, 1..4 = RG, GR, BY, YB, 5 = motion, 6 = audio.
+MAP_SLOTS = {"intensity": [0], "color": [1, 2, 3, 4], "motion": [5], "audio": [6]}
+
+
+def layout_for(channels: Sequence[str]) -> SubChannelLayout:
+    """Layout of named channels over the standard input-map slots (:data:`MAP_SLOTS`).
+
+    Every channel but "orientation" is a group of DoG sub-channels; "orientation" makes the four
+    Gabor sub-channels of the intensity map (slot 0).
+    """
+    dog_maps: List[int] = []
+    dog_channels: List[int] = []
+    ori_channel = -1
+    for i, c in enumerate(channels):
+        if c == "orientation":
+            ori_channel = i
+        elif c in MAP_SLOTS:
+            dog_maps.extend(MAP_SLOTS[c])
+            dog_channels.extend([i] * len(MAP_SLOTS[c]))
+        else:
+            raise ValueError(f"channels: unknown channel {c!r}; expected names from {sorted(MAP_SLOTS) + ['orientation']}")
+    return SubChannelLayout(dog_maps, dog_channels, 0 if ori_channel >= 0 else -1, ori_channel, len(channels))
 
 
 class ProtoObjectMaps(NamedTuple):

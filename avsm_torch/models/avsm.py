@@ -16,7 +16,7 @@ from ..audio import ArrayGeometry, AudioBeamformer, SphereToImage, SphericalArra
 from ..features import FeatureExtractor, check_frame
 from ..fusion import ALL_CHANNELS, SeedFusion
 from ..motion import MotionMagnitude
-from ..proto_object import ProtoObjectCore, SubChannelLayout
+from ..proto_object import ProtoObjectCore, layout_for
 from ..resize import resize_to
 
 __all__ = ["AVSMOutput", "AVSMNet", "upsample_to_frame", "OUTPUTS"]
@@ -139,26 +139,7 @@ class AVSMNet(nn.Module):
             raise ValueError(f"output: expected one of {OUTPUTS}, got {output!r}")
         self.channels: List[str] = list(channels)
         self.output = output
-        # Input maps: 0 = I, 1..4 = colour opponencies, 5 = motion, 6 = audio.
-        dog_maps: List[int] = []
-        dog_channels: List[int] = []
-        ori_channel = -1
-        for i, c in enumerate(channels):
-            if c == "intensity":
-                dog_maps.append(0)
-                dog_channels.append(i)
-            elif c == "color":
-                dog_maps.extend([1, 2, 3, 4])
-                dog_channels.extend([i, i, i, i])
-            elif c == "orientation":
-                ori_channel = i
-            elif c == "motion":
-                dog_maps.append(5)
-                dog_channels.append(i)
-            else:
-                dog_maps.append(6)
-                dog_channels.append(i)
-        layout = SubChannelLayout(dog_maps, dog_channels, 0 if ori_channel >= 0 else -1, ori_channel, len(channels))
+        layout = layout_for(channels)  # input maps: I, RG, GR, BY, YB, motion, audio
         self.features = FeatureExtractor(lum_mask_frac)
         self.core = ProtoObjectCore(layout, **core)
         self.fusion = SeedFusion(

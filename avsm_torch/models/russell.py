@@ -8,7 +8,7 @@ from torch import Tensor, nn
 
 from ..features import FeatureExtractor, check_frame
 from ..normalization import itti_normalize
-from ..proto_object import ProtoObjectCore, SubChannelLayout
+from ..proto_object import ProtoObjectCore, layout_for
 
 __all__ = ["SaliencyOutput", "Russell2014"]
 
@@ -65,19 +65,7 @@ class Russell2014(nn.Module):
                 raise ValueError(f"channels: expected names from {CHANNELS}, got {c!r}")
         if len(channels) == 0:
             raise ValueError("channels: expected at least one channel, got none")
-        dog_maps: List[int] = []
-        dog_channels: List[int] = []
-        ori_channel = -1
-        for i, c in enumerate(channels):
-            if c == "intensity":
-                dog_maps.append(0)
-                dog_channels.append(i)
-            elif c == "color":
-                dog_maps.extend([1, 2, 3, 4])
-                dog_channels.extend([i, i, i, i])
-            else:
-                ori_channel = i
-        layout = SubChannelLayout(dog_maps, dog_channels, 0 if ori_channel >= 0 else -1, ori_channel, len(channels))
+        layout = layout_for(channels)  # input maps: I, RG, GR, BY, YB
         self.features = FeatureExtractor(lum_mask_frac)
         self.core = ProtoObjectCore(layout, **core)
         self.channels: List[str] = list(channels)
