@@ -1,4 +1,4 @@
-"""The ``avsm`` command line: ``avsm image``, ``avsm models``, ``avsm demo``.
+"""The ``avsm`` command line: ``avsm run``, ``avsm image``, ``avsm demo``, ``avsm models``.
 
 Each subcommand lives in its own module of this package, which exposes
 ``add_parser(subparsers)`` (registers the subcommand and sets ``func``) and ``run(args) -> int``.
@@ -17,7 +17,7 @@ from typing import List, Optional, Sequence
 __all__ = ["main", "build_parser", "SUBCOMMANDS"]
 
 #: Modules of this package that define a subcommand, in the order ``--help`` lists them.
-SUBCOMMANDS = ("image", "demo", "models")
+SUBCOMMANDS = ("run", "image", "demo", "models")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="avsm",
         description=(
             "Proto-object audio-visual saliency (avsm_torch). Run 'avsm demo' for a first look, "
+            "'avsm run VIDEO --audio FILE' on a 360-degree video with spatial audio, "
             "'avsm image PATH' on your own image, 'avsm models' for the zoo."
         ),
         epilog="Run 'avsm COMMAND --help' for the options of a command.",
