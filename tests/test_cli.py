@@ -159,7 +159,7 @@ def test_demo_scene_generator():
 
 def test_demo_writes_its_files(tmp_path, capsys):
     out_dir = tmp_path / "demo"
-    rc, out, err = _run(capsys, ["demo", "--out", out_dir, "--size", "96x192"])
+    rc, out, err = _run(capsys, ["demo", "--image", "--out", out_dir, "--size", "96x192"])
     assert rc == 0, err
     for name in ("scene.png", "saliency.npy", "heatmap.png", "overlay.png", "summary.json"):
         assert (out_dir / name).is_file(), name
