@@ -215,13 +215,20 @@ FPS, FS, CLICK_S, START = 30, 48000, 1.2345, 0.25
 
 
 def _coded_video_30fps(path: Path, n: int, audio: np.ndarray = None) -> None:
-    """A 30 fps lossless (FFV1) video whose frame j is uniform grey 10 + 4j; optionally an audio
-    track (C, T) int16 at 48 kHz in the same container."""
+    """A 30 fps lossless (FFV1) video whose frame j is uniform grey 10 + 4j; with ``audio``
+    ((C, T) int16 at 48 kHz) also an audio track in the same container (PyAV)."""
+    if audio is None:  # OpenCV alone (no PyAV needed)
+        w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"FFV1"), float(FPS), (64, 32))
+        assert w.isOpened()
+        for j in range(n):
+            w.write(np.full((32, 64, 3), 10 + 4 * j, np.uint8))
+        w.release()
+        return
     av = pytest.importorskip("av")
     c = av.open(str(path), "w")
     vs = c.add_stream("ffv1", rate=FPS)
     vs.width, vs.height, vs.pix_fmt = 64, 32, "yuv444p"
-    st = c.add_stream("pcm_s16le", rate=FS, layout="quad") if audio is not None else None  # all streams first
+    st = c.add_stream("pcm_s16le", rate=FS, layout="quad")  # every stream before the first packet
     for j in range(n):
         f = av.VideoFrame.from_ndarray(np.full((32, 64, 3), 10 + 4 * j, np.uint8), format="rgb24")
         f.pts, f.time_base = j, Fraction(1, FPS)
@@ -229,14 +236,13 @@ def _coded_video_30fps(path: Path, n: int, audio: np.ndarray = None) -> None:
             c.mux(p)
     for p in vs.encode():
         c.mux(p)
-    if st is not None:
-        for i in range(0, audio.shape[1], 1024):
-            fr = av.AudioFrame.from_ndarray(np.ascontiguousarray(audio[:, i : i + 1024]), format="s16p", layout="quad")
-            fr.sample_rate, fr.pts, fr.time_base = FS, i, Fraction(1, FS)
-            for p in st.encode(fr):
-                c.mux(p)
-        for p in st.encode():
+    for i in range(0, audio.shape[1], 1024):
+        fr = av.AudioFrame.from_ndarray(np.ascontiguousarray(audio[:, i : i + 1024]), format="s16p", layout="quad")
+        fr.sample_rate, fr.pts, fr.time_base = FS, i, Fraction(1, FS)
+        for p in st.encode(fr):
             c.mux(p)
+    for p in st.encode():
+        c.mux(p)
     c.close()
 
 
@@ -247,7 +253,7 @@ def test_pairing_30fps_video_48k_ambix(tmp_path, route, rate):
     click = int(round(CLICK_S * FS))
     sig = np.zeros((4, 2 * FS), np.int16)
     sig[:, click] = (20000, 9000, 5000, 7000)  # first-order ambiX click
-    video = tmp_path / "clip.mkv"
+    video = tmp_path / ("clip.avi" if route == "wav" else "clip.mkv")
     if route == "wav":
         _coded_video_30fps(video, n_src)
         audio = tmp_path / "foa.wav"

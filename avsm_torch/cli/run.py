@@ -161,9 +161,10 @@ class FileHops:
     Args:
         path: a file soundfile reads (WAV, RF64, FLAC, CAF, ...).
         reader: the :class:`~avsm_torch.io.VideoReader` the hops pair with.
+        check: called with the sample rate before the pairing is set up (may raise).
     """
 
-    def __init__(self, path: Any, reader) -> None:
+    def __init__(self, path: Any, reader, check: Optional[Callable[[int], None]] = None) -> None:
         import soundfile as sf
         import torch
 
@@ -180,6 +181,12 @@ class FileHops:
         if self.total <= 0:
             self._file.close()
             raise common.CLIError(f"--audio: '{self.path}' holds no audio samples")
+        if check is not None:
+            try:
+                check(self.fs)
+            except BaseException:
+                self._file.close()
+                raise
         stand_in = torch.zeros(self.channels, 1).expand(self.channels, self.total)
         self.pairing = AudioHopper.for_video(stand_in, self.fs, reader)
         self._pos = -1
@@ -317,6 +324,7 @@ def open_audio(
     say: Optional[Callable[[str], None]] = None,
     band_hi: float = 6500.0,
     default_array: Optional[str] = "visisonics64",
+    band_lo: float = 300.0,
 ) -> Optional[AudioInput]:
     """Open the audio that pairs with ``reader``'s frames (the run command's pairing).
 
@@ -326,7 +334,8 @@ def open_audio(
         audio_format: ``"ambix"``, ``"mics"`` or None (``mics`` with ``array``, else ``ambix``).
         array: preset name or layout JSON for ``mics`` (default: ``default_array``).
         warn, say: callbacks for warnings and notes (default: ignore).
-        band_hi: upper edge of the audio band; the sample rate must exceed twice it.
+        band_hi, band_lo: the audio band; the sample rate must exceed twice ``band_hi`` and a hop
+            must hold one period of ``band_lo`` (``rate <= band_lo``).
         default_array: the array of ``mics`` audio without ``array`` (the model configuration's).
 
     Returns:
@@ -367,7 +376,7 @@ def open_audio(
                      "audio channel (AVSM1 falls back to the visual channels); pass --audio FILE, or "
                      "--audio-format mics --array ... for a microphone-array track")
                 return None
-        _check_rate(fs, band_hi, where, reader.rate)
+        _check_rate(fs, band_hi, where, reader.rate, band_lo)
         hops = _MemoryHops(signal, fs, reader)
         source = f"audio track of {reader.path.name}"
         say(f"audio: no --audio given, using {where} ({c} channels, {fs} Hz)")
@@ -377,9 +386,8 @@ def open_audio(
             raise common.CLIError(f"--audio: no such file: '{p}'")
         if p.is_dir():
             raise common.CLIError(f"--audio: '{p}' is a folder, expected an audio file")
-        hops = FileHops(p, reader)
         source, where = str(p), f"'{p.name}'"
-        _check_rate(hops.fs, band_hi, where, reader.rate)
+        hops = FileHops(p, reader, check=lambda fs: _check_rate(fs, band_hi, where, reader.rate, band_lo))
 
     if fmt == "ambix":
         try:
@@ -404,14 +412,17 @@ def open_audio(
     return AudioInput("mics", source, hops, array=override, array_label=label, num_mics=num_mics)
 
 
-def _check_rate(fs: int, band_hi: float, where: str, rate: float) -> None:
+def _check_rate(fs: int, band_hi: float, where: str, rate: float, band_lo: float = 300.0) -> None:
     if fs <= 2.0 * band_hi:
         raise common.CLIError(
             f"--audio: {where} is sampled at {fs} Hz; the audio band reaches {band_hi:g} Hz, so at least "
             f"{int(2 * band_hi) + 1} Hz is needed"
         )
-    if fs / rate < 2:
-        raise common.CLIError(f"--rate: {rate:g} frames/s leaves fewer than 2 audio samples per frame at {fs} Hz")
+    if rate > band_lo:
+        raise common.CLIError(
+            f"--rate: {rate:g} frames/s makes audio hops shorter than one period of the band's lowest frequency "
+            f"({band_lo:g} Hz); use --rate {band_lo:g} or less with audio"
+        )
 
 
 def paired_frames(reader, audio_input: Optional[AudioInput]):
@@ -566,7 +577,7 @@ def _timeline(path: Path, maps: Dict[str, List[float]], chans: Dict[str, List[fl
     from ..io.writers import atomic_write_bytes
     from ..viz import threshold_crossings
 
-    fig = Figure(figsize=(10, 6), dpi=100)
+    fig = Figure(figsize=(12, 6), dpi=100)
     FigureCanvasAgg(fig)
     ax1 = fig.add_subplot(2, 1, 1)
     ax2 = fig.add_subplot(2, 1, 2, sharex=ax1)
@@ -582,7 +593,7 @@ def _timeline(path: Path, maps: Dict[str, List[float]], chans: Dict[str, List[fl
     ax1.set_ylim(-0.03, 1.05)
     ax1.set_title(title + "  (▲ rises above 0.75, ▽ falls back)")
     ax1.grid(True, alpha=0.3)
-    ax1.legend(loc="lower right", fontsize=8, ncol=6)
+    ax1.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
     for name, vals in chans.items():
         v = np.asarray(vals, np.float64)
         peak = float(v.max()) if v.size else 0.0
@@ -592,7 +603,7 @@ def _timeline(path: Path, maps: Dict[str, List[float]], chans: Dict[str, List[fl
     ax2.set_ylabel("channel peak / clip max")
     ax2.set_ylim(-0.03, 1.05)
     ax2.grid(True, alpha=0.3)
-    ax2.legend(loc="lower right", fontsize=8, ncol=5)
+    ax2.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
@@ -702,7 +713,8 @@ def run_video(
         channels = list(base_cfg["channels"])
         wanted = _parse_maps(maps, channels)
         audio_input = open_audio(reader, audio, audio_format, array, warn=warn, say=say,
-                                 band_hi=float(base_cfg["audio"]["band_hz"][1]), default_array=base_cfg["audio"]["array"])
+                                 band_hi=float(base_cfg["audio"]["band_hz"][1]), default_array=base_cfg["audio"]["array"],
+                                 band_lo=float(base_cfg["audio"]["band_hz"][0]))
         t_open = time.perf_counter() - t0
         try:
             return _run(reader, audio_input, Path(out_dir), model, channels, wanted, dev, batch, save_maps, proposals,
