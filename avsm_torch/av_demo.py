@@ -7,9 +7,12 @@ works; azimuth φ = π − 2π·x, colatitude θ = π·y, AUDIO.md §7):
 - a textured **room** unrolled to the panorama: a lamp-lit ceiling, a wall of low-contrast
   panels (periodic in azimuth) and a tiled floor;
 - a **loudspeaker** (dark box with a light cone) standing still on the wall at x = 0.25 (90° to
-  the left of the front); it **switches on and off** (:data:`SPEAKER_ON`);
+  the left of the front); it **switches on and off** (:data:`SPEAKER_ON`) and is 3 dB quieter than
+  the drone, so that the drone stays the loudest source (with two equally loud sources the seed's
+  per-frame normalisation lets either win from frame to frame);
 - a **silent moving** red ball rolling to the right on the floor band;
-- a **sounding moving** yellow drone flying to the left above the horizon, humming all the time.
+- a **sounding moving** yellow drone (dark rim, dark rotor arms: texture inside it, so its motion
+  is seen across the object) flying to the left above the horizon, humming all the time.
 
 Audio (:func:`synthesize_mics`) is the recording of a 64-microphone rigid-sphere array
 (``ArrayGeometry.preset("visisonics64")``, a = 0.1016 m) of plane waves from the sources'
@@ -71,7 +74,7 @@ SPEED_OF_SOUND = 343.0
 SPEAKER_ON: Tuple[Tuple[float, float], ...] = ((0.6, 1.6), (2.4, 3.2))
 #: Names of the objects; which of them can sound.
 SOURCES = ("speaker", "drone")
-# Loudness (spectral amplitude) of the sound sources relative to each other.
+# Loudness (spectral amplitude) of the sound sources relative to each other (0.7: -3.1 dB).
 _GAIN = {"speaker": 0.7, "drone": 1.0}
 
 

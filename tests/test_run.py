@@ -107,6 +107,15 @@ def test_av_demo_microphone_field_is_the_scattering_series(clip):
     b = mode_strength(n_max, wavenumber_radius(freqs, geom.radius), "rigid").numpy()
     ref = sum(b[n][None, :] * ((2 * n + 1) / (4 * math.pi) * eval_legendre(n, cos_g))[:, None] for n in range(n_max + 1))
     assert np.allclose(p, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+    # ambiX variant: while only the drone sounds, x_nm(t) = Y_nm^SN3D(drone)·s(t)
+    from avsm_torch.audio import real_sh
+    from avsm_torch.av_demo import synthesize_ambix
+
+    x = synthesize_ambix(2, order=2)  # frames 0 and 1: the loudspeaker is off
+    d = clip.truth[0]["objects"]["drone"]
+    y = real_sh(2, torch.tensor(d["azimuth_rad"], dtype=torch.float64), torch.tensor(d["colatitude_rad"], dtype=torch.float64)).numpy()
+    hop0 = x[:, :4410]
+    assert np.allclose(hop0, y[:, None] * hop0[0:1], atol=1e-12) and np.abs(hop0[0]).max() > 0.01
     # the recording is what the model reads: 64 channels, one 4410-sample hop per frame
     info = sf.info(str(clip.mics))
     assert info.channels == 64 and info.samplerate == 44100 and info.frames == clip.n_frames * 4410
