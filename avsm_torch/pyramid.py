@@ -2,13 +2,13 @@
 from __future__ import annotations
 
 import math
-from typing import List, Tuple
+from typing import List, Optional, Tuple
 
 from torch import Tensor, nn
 
-from .resize import MatlabResize
+from .resize import MatlabResize, resize_scaled, resize_to
 
-__all__ = ["pyramid_sizes", "ImagePyramid"]
+__all__ = ["pyramid_sizes", "level_of", "frame_scale", "to_frame", "ImagePyramid"]
 
 
 def pyramid_sizes(height: int, width: int, levels: int = 10, factor: float = 0.7071) -> List[Tuple[int, int]]:
@@ -18,6 +18,42 @@ def pyramid_sizes(height: int, width: int, levels: int = 10, factor: float = 0.7
         h, w = sizes[-1]
         sizes.append((int(math.ceil(factor * h)), int(math.ceil(factor * w))))
     return sizes
+
+
+def level_of(frame_size: Tuple[int, int], map_size: Tuple[int, int], factor: float = 0.7071, levels: int = 16) -> Optional[int]:
+    """The 1-based level of the frame's pyramid whose size is ``map_size``, or None."""
+    sizes = pyramid_sizes(int(frame_size[0]), int(frame_size[1]), levels, factor)
+    want = (int(map_size[0]), int(map_size[1]))
+    return sizes.index(want) + 1 if want in sizes else None
+
+
+def frame_scale(frame_size: Tuple[int, int], map_size: Tuple[int, int], factor: float = 0.7071) -> Tuple[float, float]:
+    """Frame pixels per map pixel on each axis, (s_h, s_w): 1 / factor^(k−1) for level k of the
+    frame's pyramid (map pixel centre i + ½ lies at frame coordinate s·(i + ½)); H/h, W/w for a
+    map that is no level of it."""
+    k = level_of(frame_size, map_size, factor)
+    if k is None:
+        return float(frame_size[0]) / float(map_size[0]), float(frame_size[1]) / float(map_size[1])
+    s = (1.0 / factor) ** (k - 1)
+    return s, s
+
+
+def to_frame(x: Tensor, size: Tuple[int, int], factor: float = 0.7071, kernel: str = "cubic") -> Tensor:
+    """Resample a pyramid-level map (..., h, w) onto the frame grid ``size = (H, W)``.
+
+    Level k is k − 1 scale-form steps from the frame, so its pixel centre i + ½ lies at frame
+    coordinate (i + ½) / factor^(k−1); the ceiling in the level sizes makes the coarse levels
+    overhang the frame (25 level-8 rows span 283 rows of a 256-row frame), so the size form's
+    ratio H / h would pull everything towards the top-left corner by up to 1/10 of the frame.
+    The level is recognised from the sizes (:func:`level_of`); a map that is no level of this
+    frame's pyramid is resized with the size form of Z.
+
+    Shape:
+        (..., h, w) -> (..., H, W)
+    """
+    if level_of(size, (x.shape[-2], x.shape[-1]), factor) is None:
+        return resize_to(x, size, kernel)
+    return resize_scaled(x, size, frame_scale(size, (x.shape[-2], x.shape[-1]), factor), kernel)
 
 
 class ImagePyramid(nn.Module):

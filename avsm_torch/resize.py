@@ -27,6 +27,7 @@ __all__ = [
     "MatlabResize",
     "imresize",
     "resize_to",
+    "resize_scaled",
 ]
 
 KERNELS = ("cubic", "nearest")
@@ -234,6 +235,26 @@ def resize_to(x: Tensor, size: Tuple[int, int], kernel: str = "cubic") -> Tensor
         raise ValueError(f"size: expected (H, W) with both >= 1, got {tuple(size)}")
     _check_choice(kernel, KERNELS, "kernel")
     return _DEFAULT.to_size(x, int(size[0]), int(size[1]), kernel)
+
+
+def resize_scaled(x: Tensor, size: Tuple[int, int], scale: Tuple[float, float], kernel: str = "cubic") -> Tensor:
+    """Resize to ``size = (H', W')`` with explicit mapping scales ``scale = (s_h, s_w)``.
+
+    MATLAB's ``imresize`` with both a scale and an output size: output pixel x (1-based) samples
+    the input at u = x / s + ½ (1 − 1/s), so the output grid keeps the input's geometry whatever
+    the pixel count (the scale form is the case H' = ⌈s·H⌉, the size form s = H'/H).
+
+    Example:
+        >>> resize_scaled(torch.rand(1, 1, 25, 47), (256, 512), (11.31, 11.31)).shape
+        torch.Size([1, 1, 256, 512])
+    """
+    _check_map(x, "x")
+    if len(size) != 2 or int(size[0]) < 1 or int(size[1]) < 1:
+        raise ValueError(f"size: expected (H, W) with both >= 1, got {tuple(size)}")
+    if len(scale) != 2 or not all(math.isfinite(float(s)) and float(s) > 0.0 for s in scale):
+        raise ValueError(f"scale: expected two positive finite scales, got {tuple(scale)}")
+    _check_choice(kernel, KERNELS, "kernel")
+    return _DEFAULT.resize(x, int(size[0]), int(size[1]), float(scale[0]), float(scale[1]), kernel)
 
 
 def _check_map(x: Tensor, name: str) -> None:

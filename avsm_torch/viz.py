@@ -2,9 +2,11 @@
 
 Images are RGB uint8 numpy arrays (H, W, 3) in and out; maps are 2-D (numpy or torch; a
 (1, h, w) or (1, 1, h, w) tensor is accepted) at their native resolution, usually pyramid
-level 8. Upsampling to the frame uses the project's MATLAB-exact cubic resize
-(:func:`avsm_torch.resize.resize_to`, the cubic size form of Z, ALGORITHM.md §10); values are
-clipped to the colour range for display only.
+level 8. Upsampling to the frame uses the project's MATLAB-exact cubic resize with the pyramid's
+geometry (:func:`avsm_torch.pyramid.to_frame`: a map whose size is a level of the frame's
+half-octave pyramid is placed where that level lies on the frame, not stretched over it as
+ALGORITHM.md §10's size form would; other maps use the size form); values are clipped to the
+colour range for display only.
 
 Value range. ``vmin``/``vmax`` set the range mapped to the colour scale and, for contours, to
 [0, 1]. ``None`` (the default of :func:`overlay` and :func:`isocontours`) rescales by the
@@ -92,17 +94,17 @@ def _check_size(size: Any, name: str = "size") -> Tuple[int, int]:
 
 
 def _upsample(m: np.ndarray, size: Optional[Tuple[int, int]]) -> np.ndarray:
-    """Cubic size form of Z (MATLAB-exact) of the last two dims to ``size`` (identity when the
-    size is the same)."""
+    """MATLAB-exact cubic resampling of the last two dims onto the frame grid ``size`` with the
+    pyramid's geometry (:func:`avsm_torch.pyramid.to_frame`; identity when the size is the same)."""
     if size is None or tuple(size) == m.shape[-2:]:
         return m
     import torch
 
-    from .resize import resize_to  # the project's MATLAB-exact resampling
+    from .pyramid import to_frame  # the project's MATLAB-exact resampling, level geometry
 
     # float32 is ample for display and contours, and about twice as fast as float64
     x = torch.from_numpy(np.ascontiguousarray(m, dtype=np.float32))
-    return resize_to(x, (int(size[0]), int(size[1]))).numpy().astype(np.float64)
+    return to_frame(x, (int(size[0]), int(size[1]))).numpy().astype(np.float64)
 
 
 def _upsample_many(maps: Mapping[str, np.ndarray], size: Tuple[int, int]) -> Dict[str, np.ndarray]:

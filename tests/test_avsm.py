@@ -64,11 +64,13 @@ def _plane_wave(row: float, col: float, order: int = ORDER, gain: float = 1.0) -
 
 
 def _box_peak(m: torch.Tensor, pos, extra_cols: int = 0) -> float:
-    h8, w8 = m.shape[-2:]
-    r0 = int(math.floor((pos[0] - R) * h8 / H))
-    r1 = int(math.ceil((pos[0] + R + 1) * h8 / H))
-    c0 = int(math.floor((pos[1] - R) * w8 / W))
-    c1 = int(math.ceil((pos[1] + R + 1 + extra_cols) * w8 / W))
+    """Peak of a level-8 map over the cells whose footprint on the frame meets the object's box
+    (the pyramid's geometry: cell i covers frame rows [i, i + 1) / f⁷)."""
+    s = 0.7071**7
+    r0 = int(math.floor((pos[0] - R) * s))
+    r1 = int(math.ceil((pos[0] + R + 1) * s))
+    c0 = int(math.floor((pos[1] - R) * s))
+    c1 = int(math.ceil((pos[1] + R + 1 + extra_cols) * s))
     return float(m[0, 0, max(r0, 0) : r1, max(c0, 0) : c1].max())
 
 
@@ -339,7 +341,7 @@ def test_model_on_a_real_clip():
     static = activity <= torch.quantile(activity, 0.4)
     m = out.motion[0, 0]
     cm = avsm_torch.normalization.lin_rescale(out.conspicuity["motion"])
-    cm_up = avsm_torch.resize.resize_to(cm, (136, 320))[0, 0]
+    cm_up = avsm_torch.upsample_to_frame(cm, (136, 320), clip=False)[0, 0]
     print(
         f"\n[clip] bikes 136x320: motion map moving {float(m[moving].mean()):.2f} px vs static {float(m[static].mean()):.2f} px; "
         f"R(CM_M) moving {float(cm_up[moving].mean()):.3f} vs static {float(cm_up[static].mean()):.3f}"

@@ -133,7 +133,13 @@ def test_image_summary(image_run):
     pk = s["peak"]
     assert pk["value"] == pytest.approx(float(sal.max()), rel=1e-6)
     assert sal[pk["map_row"], pk["map_col"]] == sal.max()
-    assert abs(pk["x"] - DISK[0]) <= W / w and abs(pk["y"] - DISK[1]) <= H / h, pk
+    # the peak cell's centre on the input, with the pyramid's geometry (level 8: 0.7071^-7 input
+    # pixels per cell), lies within 1.5 cells of the disk: a 7-px disk is grouped at fine levels,
+    # whose size-form merge into level 8 pulls it up to a cell towards the origin on this small frame
+    cell = 0.7071**-7
+    assert pk["x"] == pytest.approx((pk["map_col"] + 0.5) * cell - 0.5, abs=0.01)
+    assert pk["y"] == pytest.approx((pk["map_row"] + 0.5) * cell - 0.5, abs=0.01)
+    assert abs(pk["x"] - DISK[0]) <= 1.5 * cell and abs(pk["y"] - DISK[1]) <= 1.5 * cell, pk
     assert s["contour"]["level"] == 0.75 and s["contour"]["count"] >= 1
     for k in ("read_s", "build_model_s", "model_s", "write_outputs_s", "total_s"):
         assert s["timings"][k] >= 0.0

@@ -12,7 +12,8 @@ import avsm_torch
 from avsm_torch.filters import border_ownership_kernels, dog_kernel, gabor_kernel, zero_crossing_radius
 from avsm_torch.normalization import itti_normalize, lin_rescale
 from avsm_torch.proto_object import ProtoObjectCore, SubChannelLayout
-from avsm_torch.pyramid import pyramid_sizes
+from avsm_torch.pyramid import ImagePyramid, level_of, pyramid_sizes, to_frame
+from avsm_torch.resize import resize_to
 
 torch.set_num_threads(2)
 
@@ -58,6 +59,34 @@ def test_pyramid_sizes_check_values():
     assert pyramid_sizes(1044, 1328)[7] == (94, 119)
     assert [s[0] for s in pyramid_sizes(10, 10)][1:] == [8, 6, 5, 4, 3, 3, 3, 3, 3]
     assert pyramid_sizes(480, 640, factor=0.5)[-1] == (1, 2)
+
+
+@pytest.mark.parametrize("size", [(256, 512), (136, 320)])
+def test_to_frame_puts_pyramid_levels_back_where_they_came_from(size):
+    """A frame whose value is its own column (row) coordinate: each level of its pyramid, put back
+    on the frame by :func:`to_frame`, gives the coordinate again away from the borders (the
+    pyramid's geometry), while the size form of Z stretches the overhanging coarse levels over
+    the frame and misplaces them by many pixels."""
+    hh, ww = size
+    cols = torch.arange(ww, dtype=torch.float64).expand(1, 1, hh, ww).contiguous()
+    rows = torch.arange(hh, dtype=torch.float64)[:, None].expand(1, 1, hh, ww).contiguous()
+    for ramp, axis in ((cols, -1), (rows, -2)):
+        levels = ImagePyramid(10)(ramp)
+        n = size[axis]
+        inner = slice(n // 5, n - n // 5)
+        for k in (2, 5, 8):
+            m = levels[k - 1]
+            assert level_of(size, tuple(m.shape[-2:])) == k
+            ours = (to_frame(m, size) - ramp)[0, 0]
+            literal = (resize_to(m, size) - ramp)[0, 0]
+            ours = ours[:, inner] if axis == -1 else ours[inner, :]
+            literal = literal[:, inner] if axis == -1 else literal[inner, :]
+            assert float(ours.abs().max()) < 0.5, (size, axis, k)
+            if k == 8:
+                assert float(literal.abs().max()) > 5.0
+    assert level_of(size, (7, 7)) is None
+    x = torch.rand(1, 1, 7, 7, dtype=torch.float64)
+    assert torch.equal(to_frame(x, size), resize_to(x, size))  # not a level: the size form
 
 
 def test_itti_norm_rules():

@@ -44,7 +44,7 @@ from avsm_torch.cli.run import _rss_mb, open_audio, open_video, paired_frames, r
 from avsm_torch.io import VideoWriter
 from avsm_torch.normalization import lin_rescale
 from avsm_torch.pyramid import pyramid_sizes
-from avsm_torch.resize import resize_to
+from avsm_torch.models import upsample_to_frame
 
 H, W = 96, 192
 SECONDS = 1.6  # 16 frames; the loudspeaker sounds from 0.6 s (frames 6..15)
@@ -165,10 +165,12 @@ def test_run_writes_every_output(clip, e2e):
 
 
 def _value_at(stack: np.ndarray, k: int, u: float, v: float):
-    """(upsampled pixel value, level-8 cell value) of frame k's map at input pixel (u, v)."""
-    up = resize_to(torch.from_numpy(stack[k]), (H, W)).clamp(0.0, 1.0)
-    h, w = stack.shape[1:]
-    cell = stack[k, int((v + 0.5) * h / H), int((u + 0.5) * w / W)]
+    """(upsampled pixel value, level-8 cell value) of frame k's map at input pixel (u, v): the map
+    the overlay's contour is traced on (cubic, pyramid geometry), and the cell whose footprint on
+    the frame, (i + ½)/f⁷ ± ½/f⁷, holds the pixel."""
+    up = upsample_to_frame(torch.from_numpy(stack[k]), (H, W))
+    s = 0.7071**7
+    cell = stack[k, int((v + 0.5) * s), int((u + 0.5) * s)]
     return float(up[int(round(v)), int(round(u))]), float(cell)
 
 

@@ -25,13 +25,17 @@ def disk_map(radius=6.0, cy=22.0, cx=29.0, h=H8, w=W8):
     return (((y - cy) ** 2 + (x - cx) ** 2) <= radius**2).astype(np.float64) * 700.0 + 100.0
 
 
-def to_image_coords(x8, y8, h8=H8, w8=W8, h=H0, w=W0):
-    """Native pixel-centre coordinates -> image pixel coordinates (size-form mapping)."""
-    return (x8 + 0.5) * w / w8 - 0.5, (y8 + 0.5) * h / h8 - 0.5
+S8 = 0.7071**7  # level 8 of the frame's pyramid: cell centre i + 1/2 lies at (i + 1/2) / S8
 
 
-def to_native(xy, h8=H8, w8=W8, h=H0, w=W0):
-    return (xy[:, 0] + 0.5) * w8 / w - 0.5, (xy[:, 1] + 0.5) * h8 / h - 0.5
+def to_image_coords(x8, y8):
+    """Level-8 pixel-centre coordinates -> image pixel coordinates (the pyramid's geometry,
+    :func:`avsm_torch.pyramid.to_frame`)."""
+    return (x8 + 0.5) / S8 - 0.5, (y8 + 0.5) / S8 - 0.5
+
+
+def to_native(xy):
+    return (xy[:, 0] + 0.5) * S8 - 0.5, (xy[:, 1] + 0.5) * S8 - 0.5
 
 
 def cyan_mask(img):

@@ -151,23 +151,25 @@ def save_image(path: Path, image: np.ndarray) -> Path:
 def peak_of(sal: np.ndarray, size: Tuple[int, int]) -> Dict[str, Any]:
     """Peak of the native map and its location in input pixels (pixel centres at integers).
 
-    The location is where the peak cell lands on the heat map and the overlay, which stretch
-    the map evenly over the input (cubic size form of Z, ALGORITHM.md §10): the cell (i, j) of
-    an h×w map on an H×W input is centred at ``x = (j + 0.5)·W/w - 0.5``,
-    ``y = (i + 0.5)·H/h - 0.5``. Ties go to the first cell in row-major order.
+    The location is where the peak cell lands on the heat map and the overlay, which put the map
+    on the input with the pyramid's geometry (:func:`avsm_torch.pyramid.to_frame`): the cell
+    (i, j) of a level-k map is centred at ``x = (j + 0.5)·s - 0.5``, ``y = (i + 0.5)·s - 0.5``
+    with ``s = 0.7071^-(k-1)`` (a map that is no pyramid level: ``s = W/w``, ``H/h``). Ties go
+    to the first cell in row-major order.
 
     Returns:
         ``value``, ``map_row``, ``map_col``, ``x``, ``y``.
     """
-    h, w = sal.shape
-    H, W = size
+    from ..pyramid import frame_scale
+
+    sh, sw = frame_scale(size, sal.shape)
     i, j = np.unravel_index(int(np.argmax(sal)), sal.shape)
     return {
         "value": float(sal[i, j]),
         "map_row": int(i),
         "map_col": int(j),
-        "x": round(float((j + 0.5) * W / w - 0.5), 2),
-        "y": round(float((i + 0.5) * H / h - 0.5), 2),
+        "x": round(float((j + 0.5) * sw - 0.5), 2),
+        "y": round(float((i + 0.5) * sh - 0.5), 2),
     }
 
 
@@ -249,7 +251,7 @@ def analyse(
         heat_path.name: f"heat map at the input size {H}x{W} (inferno, scaled by the map's min..max)",
         over_path.name: (
             f"input with the heat map and the {CONTOUR_LEVEL} isocontour of the [0,1]-rescaled map, "
-            "traced on the map upsampled (cubic) to the input size"
+            "traced on the map upsampled (cubic, pyramid geometry) to the input size"
         ),
         "summary.json": "this summary",
     }
@@ -276,7 +278,7 @@ def analyse(
         "contour": {
             "level": CONTOUR_LEVEL,
             "of": "map rescaled to [0,1] by its own min and max",
-            "traced_on": f"the map upsampled (MATLAB-exact cubic) to {H}x{W}",
+            "traced_on": f"the map upsampled (MATLAB-exact cubic, pyramid geometry) to {H}x{W}",
             "count": len(contours),
             "native_fraction_above": round(frac_above, 6),
         },

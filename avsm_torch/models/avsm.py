@@ -17,6 +17,7 @@ from ..features import FeatureExtractor, check_frame
 from ..fusion import ALL_CHANNELS, SeedFusion
 from ..motion import MotionMagnitude
 from ..proto_object import ProtoObjectCore, layout_for
+from ..pyramid import to_frame
 from ..resize import resize_to
 
 __all__ = ["AVSMOutput", "AVSMNet", "upsample_to_frame", "OUTPUTS"]
@@ -48,12 +49,28 @@ class AVSMOutput(NamedTuple):
     audio: Tensor
 
 
-def upsample_to_frame(m: Tensor, size: Tuple[int, int], clip: bool = True) -> Tensor:
-    """Upsample a level-8 map (B, 1, h, w) to the frame size with the MATLAB cubic size form.
+def upsample_to_frame(
+    m: Tensor, size: Tuple[int, int], clip: bool = True, registration: str = "pyramid", factor: float = 0.7071
+) -> Tensor:
+    """Upsample a level-8 map (B, 1, h, w) to the frame size ``(H, W)`` (MATLAB-exact cubic).
 
-    ``clip`` limits the result to [0, 1] (cubic overshoot; for display, ALGORITHM.md §10).
+    ``registration="pyramid"`` (default) places each level-8 cell where the pyramid put it
+    (:func:`~avsm_torch.pyramid.to_frame`: centre (i + ½)/factor⁷ in frame pixels);
+    ``"size"`` is ALGORITHM.md §10's literal size form of Z, which stretches the level-8 grid
+    over the frame and so shifts salient regions towards the top-left corner (the coarse levels
+    overhang the frame because of the ceiling in the level sizes). With single disks of radius
+    3–20 % of the frame height, russell2014's peak lands on average 2.4 % of the height from the
+    disk centre with the pyramid registration and 6.4 % with the size form at 256×512 (1.9 vs
+    4.0 % at 480×640). Fine levels enter level 8 through the size form of the merge, so on
+    small frames (< 256 rows) small objects sit up to one level-8 cell towards the top-left of
+    their contour. ``clip`` limits the result to [0, 1] (cubic overshoot; for display, §10).
     """
-    y = resize_to(m, size)
+    if registration == "pyramid":
+        y = to_frame(m, size, factor)
+    elif registration == "size":
+        y = resize_to(m, size)
+    else:
+        raise ValueError(f"registration: expected 'pyramid' or 'size', got {registration!r}")
     return y.clamp(0.0, 1.0) if clip else y
 
 
@@ -347,6 +364,6 @@ class AVSMNet(nn.Module):
         return AVSMOutput(sal, cons, fused.vsm, fused.asm, fused.avsm1, fused.avsm2, fused.avsm3, po.grouping, motion, audio_img)
 
     @torch.jit.unused
-    def upsample(self, m: Tensor, size: Tuple[int, int], clip: bool = True) -> Tensor:
-        """Upsample any output map to the frame size (cubic size form); see :func:`upsample_to_frame`."""
-        return upsample_to_frame(m, size, clip)
+    def upsample(self, m: Tensor, size: Tuple[int, int], clip: bool = True, registration: str = "pyramid") -> Tensor:
+        """Upsample any output map to the frame size; see :func:`upsample_to_frame`."""
+        return upsample_to_frame(m, size, clip, registration, self.core.pyramid.factor)
