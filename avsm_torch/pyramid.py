@@ -38,22 +38,41 @@ def frame_scale(frame_size: Tuple[int, int], map_size: Tuple[int, int], factor: 
     return s, s
 
 
-def to_frame(x: Tensor, size: Tuple[int, int], factor: float = 0.7071, kernel: str = "cubic") -> Tensor:
+def to_frame(
+    x: Tensor,
+    size: Tuple[int, int],
+    factor: float = 0.7071,
+    kernel: str = "cubic",
+    frame_size: Optional[Tuple[int, int]] = None,
+) -> Tensor:
     """Resample a pyramid-level map (..., h, w) onto the frame grid ``size = (H, W)``.
 
     Level k is k − 1 scale-form steps from the frame, so its pixel centre i + ½ lies at frame
     coordinate (i + ½) / factor^(k−1); the ceiling in the level sizes makes the coarse levels
     overhang the frame (25 level-8 rows span 283 rows of a 256-row frame), so the size form's
     ratio H / h would pull everything towards the top-left corner by up to 1/10 of the frame.
-    The level is recognised from the sizes (:func:`level_of`); a map that is no level of this
+    The level is recognised from the sizes (:func:`level_of`); a map that is no level of the
     frame's pyramid is resized with the size form of Z.
 
+    Args:
+        x: the map, (..., h, w) float.
+        size: output grid (H', W').
+        factor: the pyramid's factor (0.7071).
+        kernel: "cubic" or "nearest".
+        frame_size: the frame whose pyramid ``x`` belongs to, when the output grid is a
+            rescaled view of it (e.g. a panel tile); default ``size``.
+
     Shape:
-        (..., h, w) -> (..., H, W)
+        (..., h, w) -> (..., H', W')
     """
-    if level_of(size, (x.shape[-2], x.shape[-1]), factor) is None:
+    frame = size if frame_size is None else frame_size
+    hw = (x.shape[-2], x.shape[-1])
+    if level_of(frame, hw, factor) is None:
         return resize_to(x, size, kernel)
-    return resize_scaled(x, size, frame_scale(size, (x.shape[-2], x.shape[-1]), factor), kernel)
+    sh, sw = frame_scale(frame, hw, factor)
+    dh = float(size[0]) / float(frame[0])
+    dw = float(size[1]) / float(frame[1])
+    return resize_scaled(x, size, (sh * dh, sw * dw), kernel)
 
 
 class ImagePyramid(nn.Module):

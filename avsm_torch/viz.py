@@ -93,9 +93,10 @@ def _check_size(size: Any, name: str = "size") -> Tuple[int, int]:
     return h, w
 
 
-def _upsample(m: np.ndarray, size: Optional[Tuple[int, int]]) -> np.ndarray:
-    """MATLAB-exact cubic resampling of the last two dims onto the frame grid ``size`` with the
-    pyramid's geometry (:func:`avsm_torch.pyramid.to_frame`; identity when the size is the same)."""
+def _upsample(m: np.ndarray, size: Optional[Tuple[int, int]], frame_size: Optional[Tuple[int, int]] = None) -> np.ndarray:
+    """MATLAB-exact cubic resampling of the last two dims onto the grid ``size`` with the
+    pyramid's geometry (:func:`avsm_torch.pyramid.to_frame`; ``frame_size``: the frame the map
+    belongs to when ``size`` is a rescaled view of it). Identity when the size is the same."""
     if size is None or tuple(size) == m.shape[-2:]:
         return m
     import torch
@@ -104,17 +105,19 @@ def _upsample(m: np.ndarray, size: Optional[Tuple[int, int]]) -> np.ndarray:
 
     # float32 is ample for display and contours, and about twice as fast as float64
     x = torch.from_numpy(np.ascontiguousarray(m, dtype=np.float32))
-    return to_frame(x, (int(size[0]), int(size[1]))).numpy().astype(np.float64)
+    return to_frame(x, (int(size[0]), int(size[1])), frame_size=frame_size).numpy().astype(np.float64)
 
 
-def _upsample_many(maps: Mapping[str, np.ndarray], size: Tuple[int, int]) -> Dict[str, np.ndarray]:
+def _upsample_many(
+    maps: Mapping[str, np.ndarray], size: Tuple[int, int], frame_size: Optional[Tuple[int, int]] = None
+) -> Dict[str, np.ndarray]:
     """:func:`_upsample` of several maps, one batched resize per distinct native size."""
     groups: Dict[Tuple[int, int], List[str]] = {}
     for name, a in maps.items():
         groups.setdefault(a.shape, []).append(name)
     out: Dict[str, np.ndarray] = {}
     for names in groups.values():
-        up = _upsample(np.stack([maps[n] for n in names]), size)
+        up = _upsample(np.stack([maps[n] for n in names]), size, frame_size)
         for n, u in zip(names, up):
             out[n] = u
     return out
@@ -320,7 +323,8 @@ def panel(
     """The frame and the named maps side by side in a labelled grid.
 
     Tiles are filled row by row: the frame first, then the maps in the mapping's order, each
-    drawn as a heat map at the tile size (cubic upsampling). Empty cells are black.
+    drawn as a heat map at the tile size (cubic upsampling with the geometry of the frame's
+    pyramid, so a tile shows each map where it lies on the frame tile). Empty cells are black.
 
     Args:
         frame: (H, W, 3) uint8 RGB.
@@ -355,7 +359,7 @@ def panel(
     tiles = [cv2.resize(img, (tw, th), interpolation=cv2.INTER_AREA)]
     _label(tiles[0], frame_label)
     natives = {name: _as_map(m, f"maps[{name!r}]") for name, m in maps.items()}
-    ups = _upsample_many(natives, (th, tw))
+    ups = _upsample_many(natives, (th, tw), frame_size=(img.shape[0], img.shape[1]))
     for name, a in natives.items():
         vmin, vmax = ranges.get(name, (None, None))
         lo, hi = _range(a, vmin, vmax)

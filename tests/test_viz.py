@@ -194,6 +194,22 @@ def test_panel_grid_labels_and_selected_contours():
         assert cyan_mask(tile).any() == (name == "AVSM1"), name
 
 
+def test_panel_tiles_show_maps_where_the_overlay_does():
+    """A level-8 bump lands on a panel tile where it lands on the full-size overlay, scaled by the
+    tile's size: the tiles use the frame's pyramid geometry, not the tile's own."""
+    frame = grey_image(256, 512, 90)
+    m = gaussian_map(1.5, h=25, w=47, cy=18.0, cx=40.0)  # level 8 of 256 x 512
+    full = viz.heatmap(m, size=(256, 512)).astype(float) @ np.array([0.2126, 0.7152, 0.0722])
+    out = viz.panel(frame, {"A": m}, ncols=2, tile_width=320)
+    tile = out[:160, 320:640].astype(float) @ np.array([0.2126, 0.7152, 0.0722])
+    fy, fx = np.unravel_index(full.argmax(), full.shape)
+    ty, tx = np.unravel_index(tile[30:].argmax(), tile[30:].shape)  # below the label
+    ty += 30
+    want = ((18.5 / 0.7071**7 - 0.5), (40.5 / 0.7071**7 - 0.5))  # the cell centre on the frame
+    assert abs(fy - want[0]) <= 1 and abs(fx - want[1]) <= 1
+    assert abs((ty + 0.5) * 256 / 160 - 0.5 - want[0]) <= 2 and abs((tx + 0.5) * 512 / 320 - 0.5 - want[1]) <= 2
+
+
 def test_panel_layout_and_errors():
     frame = grey_image(100, 200)
     out = viz.panel(frame, {"a": np.zeros((5, 9))}, ncols=4, tile_width=101)
