@@ -12,7 +12,7 @@ so two correlations per orientation replace four. Any other w_opp uses the four 
 from __future__ import annotations
 
 import math
-from typing import List, Sequence, Tuple
+from typing import Dict, List, Sequence, Tuple
 
 import torch
 import torch.nn.functional as F
@@ -41,6 +41,8 @@ class BorderOwnership(nn.Module):
         - edges: list over levels of (B, S, n_orient, H_l, W_l)
         - Output: (B⁺ list, B⁻ list), each level (B, S, n_orient, H_l, W_l)
     """
+
+    __annotations__ = {"_cache": Dict[str, Tensor]}
 
     def __init__(
         self,
@@ -78,6 +80,7 @@ class BorderOwnership(nn.Module):
         self.alpha = float(alpha)
         self.w_opp = float(w_opp)
         self.resize = MatlabResize()
+        self._cache = torch.jit.annotate(Dict[str, Tensor], {})
 
     def side_activity(self, light: Tensor, dark: Tensor) -> Tensor:
         """Side products of one level, (B, S, P, H, W): P = 2·n_orient (fast) or 4·n_orient."""
@@ -89,45 +92,49 @@ class BorderOwnership(nn.Module):
         y = F.conv2d(x.reshape(b * s, 2, h, w), self.weight.to(light.dtype), padding=self.pad)
         return y.reshape(b, s, self.weight.shape[0], h, w)
 
+    def _bag_index(self, sizes: List[List[int]], k: int, device: torch.device) -> Tensor:
+        """(H_k·W_k, L − k) rows of the pixel table that feed each pixel of target level k."""
+        key = "bag" + str(k) + ":" + ",".join([str(hw[0]) + "x" + str(hw[1]) for hw in sizes]) + str(device)
+        if key not in self._cache:
+            hk, wk = sizes[k][0], sizes[k][1]
+            offset = 0
+            for l in range(k):
+                offset += sizes[l][0] * sizes[l][1]
+            cols: List[Tensor] = []
+            for l in range(k, len(sizes)):
+                hl, wl = sizes[l][0], sizes[l][1]
+                r = self.resize._index(hl, hk, float(hk) / float(hl), torch.zeros(1, device=device))
+                c = self.resize._index(wl, wk, float(wk) / float(wl), torch.zeros(1, device=device))
+                cols.append((r.view(-1, 1) * wl + c.view(1, -1)).reshape(-1) + offset)
+                offset += hl * wl
+            self._cache[key] = torch.stack(cols, 1)
+        return self._cache[key]
+
     def accumulate(self, side: List[Tensor]) -> List[Tensor]:
         """Ṽ^k = Σ_{l>=k} base^(l-1) · Z_nn(V^l; size_k) for every target level k.
 
-        Columns are gathered per source level (to the target width), the row-gathered maps are
-        stacked row-wise, and the weighted sum over source levels is one ``embedding_bag``
-        per target level: each target row is a weighted bag of source rows.
+        All levels go into one pixel table (a row per pixel of every level, a column per
+        plane); each target pixel is then a weighted bag of the table rows its nearest
+        neighbours occupy, one ``embedding_bag`` per target level, summed in level order.
         """
-        out: List[Tensor] = []
         levels = len(side)
         lead = side[0].shape[:-2]
         planes = 1
         for d in lead:
             planes *= d
+        sizes = [[v.shape[-2], v.shape[-1]] for v in side]
+        table = torch.cat([v.reshape(planes, v.shape[-2] * v.shape[-1]).t() for v in side], 0)
+        out: List[Tensor] = []
         for k in range(levels):
-            hk, wk = side[k].shape[-2], side[k].shape[-1]
             if k == levels - 1:
-                out.append(side[k] * (self.base ** k))
+                out.append(side[k] * (self.base**k))
                 continue
-            rows: List[Tensor] = []
-            index: List[Tensor] = []
-            offset = 0
-            for l in range(k, levels):
-                v = side[l]
-                hl, wl = v.shape[-2], v.shape[-1]
-                if l > k:
-                    v = v.index_select(-1, self.resize._index(wl, wk, float(wk) / float(wl), v))
-                    r = self.resize._index(hl, hk, float(hk) / float(hl), v)
-                else:
-                    r = torch.arange(hk, device=v.device)
-                rows.append(v.reshape(planes, hl, wk).transpose(0, 1))
-                index.append(r + offset)
-                offset += hl
-            table = torch.cat(rows, 0).reshape(offset, planes * wk)
-            idx = torch.stack(index, 1)
+            idx = self._bag_index(sizes, k, table.device)
             weights = torch.tensor(
-                [self.base ** l for l in range(k, levels)], dtype=table.dtype, device=table.device
-            ).expand(hk, levels - k).contiguous()
-            acc = F.embedding_bag(idx, table, mode="sum", per_sample_weights=weights)
-            out.append(acc.reshape(hk, planes, wk).transpose(0, 1).reshape(side[k].shape))
+                [self.base**l for l in range(k, levels)], dtype=table.dtype, device=table.device
+            ).expand(idx.shape[0], levels - k)
+            acc = F.embedding_bag(idx, table, mode="sum", per_sample_weights=weights.contiguous())
+            out.append(acc.t().reshape(side[k].shape))
         return out
 
     def responses(self, acc: Tensor, edge: Tensor) -> Tuple[Tensor, Tensor]:
@@ -137,6 +144,18 @@ class BorderOwnership(nn.Module):
         if self.fast:
             sa = acc[:, :, :n]
             sb = acc[:, :, n:]
+            if not torch.is_grad_enabled() or not (acc.requires_grad or edge.requires_grad):
+                # the same arithmetic in place (no temporaries): t·1 is exact, e·u = u·e
+                t1 = (sa + sb).mul_(0.5)
+                t2 = (sb - sa).mul_(0.5)
+                if a != 1.0:
+                    t1.mul_(a)
+                    t2.mul_(a)
+                p1 = (t1 + 1.0).mul_(edge).relu_()
+                p2 = (t2 + 1.0).mul_(edge).relu_()
+                m2 = torch.rsub(t2, 1.0).mul_(edge).relu_()
+                m1 = torch.rsub(t1, 1.0).mul_(edge).relu_()
+                return p1.add_(p2), m2.add_(m1)
             t1 = 0.5 * (sa + sb)  # L⋆K⁺ − D⋆K⁻
             t2 = 0.5 * (sb - sa)  # D⋆K⁺ − L⋆K⁻
             bp = torch.relu(edge * (1.0 + a * t1)) + torch.relu(edge * (1.0 + a * t2))

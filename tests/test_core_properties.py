@@ -259,6 +259,28 @@ def test_border_ownership_fast_path_equals_general_formula():
         assert torch.allclose(x, y, rtol=1e-12, atol=1e-10)
 
 
+@pytest.mark.parametrize("alpha", [1.0, 0.7])
+def test_border_ownership_in_place_path_equals_autograd_path(alpha):
+    """Without gradients the BO responses are computed in place; with gradients the same formula
+    runs out of place (autograd-safe). Both give the same bits, and the gradient path backpropagates."""
+    from avsm_torch.border_ownership import BorderOwnership
+
+    bo = BorderOwnership(alpha=alpha).double()
+    g = torch.Generator().manual_seed(3)
+    sizes = pyramid_sizes(24, 36)
+    light = [torch.rand(1, 2, h, w, generator=g, dtype=torch.float64) for h, w in sizes]
+    dark = [torch.rand(1, 2, h, w, generator=g, dtype=torch.float64) for h, w in sizes]
+    edges = [torch.rand(1, 2, 4, h, w, generator=g, dtype=torch.float64) for h, w in sizes]
+    with torch.no_grad():
+        quick = bo(light, dark, edges)
+    light[0].requires_grad_(True)
+    slow = bo(light, dark, edges)
+    for x, y in zip(quick[0] + quick[1], slow[0] + slow[1]):
+        assert torch.equal(x, y.detach())
+    sum(t.sum() for t in slow[0] + slow[1]).backward()
+    assert light[0].grad is not None and torch.isfinite(light[0].grad).all() and light[0].grad.abs().sum() > 0
+
+
 def test_grouping_fft_path_equals_direct_path():
     from avsm_torch.grouping import Grouping
 
