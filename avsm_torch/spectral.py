@@ -1,7 +1,10 @@
 """FFT correlation with cached kernel spectra, for the large kernels of the fast float32 path.
 
-``valid_correlate_sum`` computes Σ_c (X_c ⋆ K_c) in 'valid' mode: one forward transform per
-input plane, the products summed in the frequency domain, one inverse transform per output.
+:class:`SpectralCorrelator` computes Σ_c (X_c ⋆ K_c) in 'valid' mode (``forward``) or in 'same'
+mode with zero padding (``same``): one forward transform per input plane, the products summed in
+the frequency domain, one inverse transform per output. The 'same' form needs no padded copy of
+the input: the kernel spectrum is that of the kernel centred circularly on the origin, and a
+transform length of n + kh//2 keeps the wrap-around inside the zeros.
 Transform sizes are rounded up to 2·3·5-smooth lengths, where pocketfft/MKL are fastest.
 Correlation (no flip) is the product with the conjugate kernel spectrum.
 """
@@ -57,6 +60,28 @@ class SpectralCorrelator(nn.Module):
             k = self.kernels.to(device=x.device, dtype=torch.float64)
             self._cache[key] = torch.conj(torch.fft.rfft2(k, s=[fh, fw])).to(torch.complex64 if x.dtype != torch.float64 else torch.complex128)
         return self._cache[key]
+
+    def _centred_spectrum(self, fh: int, fw: int, x: Tensor) -> Tensor:
+        key = "c" + str(fh) + "x" + str(fw) + str(x.dtype) + str(x.device)
+        if key not in self._cache:
+            k = self.kernels.to(device=x.device, dtype=torch.float64)
+            full = torch.zeros(k.shape[0], fh, fw, dtype=torch.float64, device=x.device)
+            full[:, : self.kh, : self.kw] = k
+            full = torch.roll(full, shifts=[-(self.kh // 2), -(self.kw // 2)], dims=[1, 2])
+            spec = torch.conj(torch.fft.rfft2(full))
+            self._cache[key] = spec.to(torch.complex64 if x.dtype != torch.float64 else torch.complex128)
+        return self._cache[key]
+
+    @torch.jit.export
+    def same(self, x: Tensor) -> Tensor:
+        """Σ_c X_c ⋆ K_c of unpadded planes (N, C, H, W) zero-padded by (kh//2, kw//2): (N, H, W)."""
+        h, w = x.shape[-2], x.shape[-1]
+        fh = smooth_size(h + self.kh // 2)
+        fw = smooth_size(w + self.kw // 2)
+        spec = torch.fft.rfft2(x, s=[fh, fw])
+        acc = (spec * self._centred_spectrum(fh, fw, x)).sum(dim=1)
+        y = torch.fft.irfft2(acc, s=[fh, fw])
+        return y[..., :h, :w]
 
     def forward(self, x: Tensor) -> Tensor:
         hp, wp = x.shape[-2], x.shape[-1]

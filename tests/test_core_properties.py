@@ -281,6 +281,21 @@ def test_border_ownership_in_place_path_equals_autograd_path(alpha):
     assert light[0].grad is not None and torch.isfinite(light[0].grad).all() and light[0].grad.abs().sum() > 0
 
 
+@pytest.mark.parametrize("size", [(13, 13), (30, 47), (64, 121)])
+def test_spectral_same_mode_equals_zero_padded_correlation(size):
+    """SpectralCorrelator.same (no padded copy, centred kernel spectrum) equals the correlation of
+    the zero-padded planes, Σ_c X_c ⋆ K_c, computed directly."""
+    from avsm_torch.spectral import SpectralCorrelator
+
+    g = torch.Generator().manual_seed(4)
+    k = torch.randn(3, 13, 9, generator=g, dtype=torch.float64)
+    x = torch.randn(2, 3, *size, generator=g, dtype=torch.float64)
+    want = torch.nn.functional.conv2d(x, k[None], padding=(6, 4))[:, 0]
+    got = SpectralCorrelator(k).same(x)
+    assert got.shape == want.shape
+    assert torch.allclose(got, want, rtol=0, atol=1e-12 * float(want.abs().max()))
+
+
 def test_grouping_fft_path_equals_direct_path():
     from avsm_torch.grouping import Grouping
 
