@@ -98,12 +98,19 @@ class Grouping(nn.Module):
         b, s, n, h, w = bp.shape[0], bp.shape[1], bp.shape[2], bp.shape[3], bp.shape[4]
         p = self.pad
         q = 2 * p
-        planes = torch.cat([torch.where(pos, delta, 0.0), torch.where(neg, -delta, 0.0)], 2)
+        if torch.is_grad_enabled() and delta.requires_grad:
+            planes = torch.cat([delta * pos, -(delta * neg)], 2)
+        else:  # the same values, written in place
+            planes = torch.empty(b, s, 2 * n, h, w, dtype=bp.dtype, device=bp.device)
+            torch.mul(delta, pos, out=planes[:, :, :n])  # delta where pos, else 0
+            torch.mul(delta, neg, out=planes[:, :, n:]).neg_()  # -delta where neg, else 0
         g = torch.relu(self.spectral.same(planes.reshape(b * s, 2 * n, h, w)))
         top = self._terms(bp[..., :q, :], bm[..., :q, :], pos[..., :q, :], neg[..., :q, :], c, [p, p, p, 0])
         bottom = self._terms(bp[..., h - q :, :], bm[..., h - q :, :], pos[..., h - q :, :], neg[..., h - q :, :], c, [p, p, 0, p])
         left = self._terms(bp[..., :q], bm[..., :q], pos[..., :q], neg[..., :q], c, [p, 0, p, p])
         right = self._terms(bp[..., w - q :], bm[..., w - q :], pos[..., w - q :], neg[..., w - q :], c, [0, p, p, p])
+        if g.requires_grad:
+            g = g.clone()  # relu's backward needs its own output intact
         g[:, :p, :] = top
         g[:, h - p :, :] = bottom
         g[:, :, :p] = left
@@ -117,17 +124,19 @@ class Grouping(nn.Module):
         # lowest orientation index); cheaper than argmax over a short middle axis.
         mag = delta.abs()
         best = mag[:, :, 0]
-        winner = torch.zeros(b, s, h, w, dtype=torch.long, device=bp.device)
+        winner = torch.zeros(b, s, h, w, dtype=torch.uint8, device=bp.device)
         for o in range(1, n):
-            better = mag[:, :, o] > best
-            best = torch.where(better, mag[:, :, o], best)
-            winner = torch.where(better, o, winner)
-        won = torch.arange(n, device=bp.device).view(1, 1, n, 1, 1) == winner.unsqueeze(2)
+            m_o = mag[:, :, o]
+            better = m_o > best
+            best = torch.maximum(best, m_o)
+            winner.masked_fill_(better, o)
+        won = winner.unsqueeze(2) == torch.arange(n, dtype=torch.uint8, device=bp.device).view(1, 1, n, 1, 1)
         pos = won & (delta > 0)
         neg = won & (delta < 0)
-        # Constant padding value of each inhibitory map: its maximum over the whole level.
-        cp = torch.where(pos, bm, 0.0).amax(dim=(-2, -1), keepdim=True)
-        cn = torch.where(neg, bp, 0.0).amax(dim=(-2, -1), keepdim=True)
+        # Constant padding value of each inhibitory map: its maximum over the whole level
+        # (B± >= 0, so the masked product is the masked map).
+        cp = (bm * pos).amax(dim=(-2, -1), keepdim=True)
+        cn = (bp * neg).amax(dim=(-2, -1), keepdim=True)
         c = (self.w_b * torch.cat([cp, cn], 2)).reshape(b * s, 2 * n, 1, 1)
         if self._use_fft(bp, h, w):
             g = self._fast(bp, bm, delta, pos, neg, c)

@@ -296,6 +296,23 @@ def test_spectral_same_mode_equals_zero_padded_correlation(size):
     assert torch.allclose(got, want, rtol=0, atol=1e-12 * float(want.abs().max()))
 
 
+def test_grouping_gradient_path_equals_in_place_path():
+    from avsm_torch.grouping import Grouping
+
+    gr = Grouping().double()
+    g = torch.Generator().manual_seed(6)
+    bp = torch.rand(1, 2, 4, 64, 80, generator=g, dtype=torch.float64)
+    bm = torch.rand(1, 2, 4, 64, 80, generator=g, dtype=torch.float64)
+    assert gr._use_fft(bp, 64, 80)
+    with torch.no_grad():
+        quick = gr(bp, bm)
+    bp.requires_grad_(True)
+    slow = gr(bp, bm)
+    assert torch.allclose(quick, slow.detach(), rtol=0, atol=1e-12 * float(quick.abs().max()))
+    slow.sum().backward()
+    assert bp.grad is not None and torch.isfinite(bp.grad).all() and bp.grad.abs().sum() > 0
+
+
 def test_grouping_fft_path_equals_direct_path():
     from avsm_torch.grouping import Grouping
 
@@ -306,3 +323,13 @@ def test_grouping_fft_path_equals_direct_path():
     direct = Grouping(fft="never")(bp, bm)
     fft = Grouping(fft="always")(bp, bm)
     assert torch.allclose(fft, direct, rtol=0, atol=1e-12 * float(direct.max()))
+
+
+def test_saliency_is_differentiable_with_respect_to_the_input():
+    """Gradient-based attribution through the fixed-weight model: backward runs through every
+    stage (FFT grouping path included at this size) and gives a finite, non-zero input gradient."""
+    m = avsm_torch.create_model("russell2014")
+    x = torch.rand(1, 3, 96, 128, generator=torch.Generator().manual_seed(8), requires_grad=True)
+    assert m.core.grouping._use_fft(x, 96, 128)
+    m(x).saliency.sum().backward()
+    assert x.grad is not None and torch.isfinite(x.grad).all() and float(x.grad.abs().sum()) > 0
