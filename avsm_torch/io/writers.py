@@ -123,7 +123,41 @@ def save_image_atomic(path: PathLike, image: np.ndarray) -> Path:
     return atomic_write_bytes(final, buf.tobytes())
 
 
-class VideoWriter:
+class _AtomicStream:
+    """The commit-or-abort protocol of a streamed output file.
+
+    ``close()`` commits the file under its final name, ``abort()`` removes the partial one; in a
+    ``with`` block an exception aborts, and the garbage collector never commits (it aborts a
+    stream left open). Subclasses implement both and :meth:`_is_open`.
+    """
+
+    def close(self) -> Path:  # pragma: no cover - implemented by subclasses
+        raise NotImplementedError
+
+    def abort(self) -> None:  # pragma: no cover - implemented by subclasses
+        raise NotImplementedError
+
+    def _is_open(self) -> bool:  # pragma: no cover - implemented by subclasses
+        raise NotImplementedError
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+    def __del__(self) -> None:  # never commit from the garbage collector
+        try:
+            if self._is_open():
+                self.abort()
+        except Exception:
+            pass
+
+
+class VideoWriter(_AtomicStream):
     """Encode RGB frames to a video file with OpenCV (FourCC ``mp4v``), atomically.
 
     Args:
@@ -215,21 +249,8 @@ class VideoWriter:
             self._writer = None
         _discard(self._tmp)
 
-    def __enter__(self) -> "VideoWriter":
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
-
-    def __del__(self) -> None:  # never commit from the garbage collector
-        try:
-            if getattr(self, "_writer", None) is not None:
-                self.abort()
-        except Exception:
-            pass
+    def _is_open(self) -> bool:
+        return getattr(self, "_writer", None) is not None
 
 
 _NPY_MAGIC = b"\x93NUMPY\x01\x00"
@@ -259,7 +280,7 @@ def _npy_header(t: int, h: int, w: int, total: Optional[int] = None) -> bytes:
     return _NPY_MAGIC + len(body).to_bytes(2, "little") + body
 
 
-class MapStackWriter:
+class MapStackWriter(_AtomicStream):
     """Stream per-frame float32 maps into one NPY file of shape (T, h, w), in constant memory.
 
     The NPY header is written first with room reserved for T and rewritten with the true
@@ -340,19 +361,6 @@ class MapStackWriter:
             self._f = None
         _discard(self._tmp)
 
-    def __enter__(self) -> "MapStackWriter":
-        return self
-
-    def __exit__(self, exc_type, exc, tb) -> None:
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
-
-    def __del__(self) -> None:
-        try:
-            if getattr(self, "_f", None) is not None:
-                self.abort()
-        except Exception:
-            pass
+    def _is_open(self) -> bool:
+        return getattr(self, "_f", None) is not None
 
