@@ -87,8 +87,9 @@ class Grouping(nn.Module):
     def _terms(self, bp: Tensor, bm: Tensor, pos: Tensor, neg: Tensor, c: Tensor, pad: List[int]) -> Tensor:
         """Rectified sum of the terms on (a part of) the level: pad_rep(E) − pad_const(I, c), correlated."""
         b, s, n, h, w = bp.shape[0], bp.shape[1], bp.shape[2], bp.shape[3], bp.shape[4]
-        exc = torch.cat([torch.where(pos, bp, 0.0), torch.where(neg, bm, 0.0)], 2).reshape(b * s, 2 * n, h, w)
-        inh = torch.cat([torch.where(pos, bm, 0.0), torch.where(neg, bp, 0.0)], 2).reshape(b * s, 2 * n, h, w)
+        # pos, neg: 0/1 masks in the maps' dtype (B± >= 0, so the product is the masked map)
+        exc = torch.cat([bp * pos, bm * neg], 2).reshape(b * s, 2 * n, h, w)
+        inh = torch.cat([bm * pos, bp * neg], 2).reshape(b * s, 2 * n, h, w)
         if self.w_b != 1.0:
             inh = inh * self.w_b
         border = F.pad(torch.zeros(1, 1, h, w, dtype=bp.dtype, device=bp.device), pad, value=1.0)
@@ -102,8 +103,8 @@ class Grouping(nn.Module):
             planes = torch.cat([delta * pos, -(delta * neg)], 2)
         else:  # the same values, written in place
             planes = torch.empty(b, s, 2 * n, h, w, dtype=bp.dtype, device=bp.device)
-            torch.mul(delta, pos, out=planes[:, :, :n])  # delta where pos, else 0
-            torch.mul(delta, neg, out=planes[:, :, n:]).neg_()  # -delta where neg, else 0
+            torch.mul(delta, pos, out=planes[:, :, :n])  # δ where pos, else 0
+            torch.mul(delta, neg, out=planes[:, :, n:]).neg_()  # −δ where neg, else 0
         g = torch.relu(self.spectral.same(planes.reshape(b * s, 2 * n, h, w)))
         top = self._terms(bp[..., :q, :], bm[..., :q, :], pos[..., :q, :], neg[..., :q, :], c, [p, p, p, 0])
         bottom = self._terms(bp[..., h - q :, :], bm[..., h - q :, :], pos[..., h - q :, :], neg[..., h - q :, :], c, [p, p, 0, p])
@@ -130,11 +131,13 @@ class Grouping(nn.Module):
             better = m_o > best
             best = torch.maximum(best, m_o)
             winner.masked_fill_(better, o)
-        won = winner.unsqueeze(2) == torch.arange(n, dtype=torch.uint8, device=bp.device).view(1, 1, n, 1, 1)
-        pos = won & (delta > 0)
-        neg = won & (delta < 0)
-        # Constant padding value of each inhibitory map: its maximum over the whole level
-        # (B± >= 0, so the masked product is the masked map).
+        # 0/1 masks of the winning orientation with positive / negative δ, in the maps' dtype
+        # (arithmetic on floats is cheaper here than boolean logic and mixed-type products)
+        won = (winner.unsqueeze(2) == torch.arange(n, dtype=torch.uint8, device=bp.device).view(1, 1, n, 1, 1)).to(bp.dtype)
+        sgn = torch.sign(delta)
+        pos = won * torch.relu(sgn)
+        neg = won * torch.relu(sgn.neg_())
+        # Constant padding value of each inhibitory map: its maximum over the whole level.
         cp = (bm * pos).amax(dim=(-2, -1), keepdim=True)
         cn = (bp * neg).amax(dim=(-2, -1), keepdim=True)
         c = (self.w_b * torch.cat([cp, cn], 2)).reshape(b * s, 2 * n, 1, 1)
