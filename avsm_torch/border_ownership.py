@@ -101,13 +101,22 @@ class BorderOwnership(nn.Module):
             for l in range(k):
                 offset += sizes[l][0] * sizes[l][1]
             cols: List[Tensor] = []
+            like = torch.zeros(1, device=device)  # tells the resize cache the device
             for l in range(k, len(sizes)):
                 hl, wl = sizes[l][0], sizes[l][1]
-                r = self.resize._index(hl, hk, float(hk) / float(hl), torch.zeros(1, device=device))
-                c = self.resize._index(wl, wk, float(wk) / float(wl), torch.zeros(1, device=device))
+                r = self.resize._index(hl, hk, float(hk) / float(hl), like)
+                c = self.resize._index(wl, wk, float(wk) / float(wl), like)
                 cols.append((r.view(-1, 1) * wl + c.view(1, -1)).reshape(-1) + offset)
                 offset += hl * wl
             self._cache[key] = torch.stack(cols, 1)
+        return self._cache[key]
+
+    def _bag_weights(self, idx: Tensor, k: int, levels: int, table: Tensor) -> Tensor:
+        """Weights base^(l-1) of each bag entry, shaped like ``idx`` (cached per shape and dtype)."""
+        key = "w" + str(k) + "_" + str(levels) + "_" + str(idx.shape[0]) + str(table.dtype) + str(table.device)
+        if key not in self._cache:
+            w = torch.tensor([self.base**l for l in range(k, levels)], dtype=table.dtype, device=table.device)
+            self._cache[key] = w.expand(idx.shape[0], levels - k).contiguous()
         return self._cache[key]
 
     def accumulate(self, side: List[Tensor]) -> List[Tensor]:
@@ -130,10 +139,7 @@ class BorderOwnership(nn.Module):
                 out.append(side[k] * (self.base**k))
                 continue
             idx = self._bag_index(sizes, k, table.device)
-            weights = torch.tensor(
-                [self.base**l for l in range(k, levels)], dtype=table.dtype, device=table.device
-            ).expand(idx.shape[0], levels - k)
-            acc = F.embedding_bag(idx, table, mode="sum", per_sample_weights=weights.contiguous())
+            acc = F.embedding_bag(idx, table, mode="sum", per_sample_weights=self._bag_weights(idx, k, levels, table))
             out.append(acc.t().reshape(side[k].shape))
         return out
 

@@ -66,16 +66,9 @@ from torch import Tensor, nn
 from torchvision.ops import batched_nms
 
 from .normalization import lin_rescale
+from .pyramid import pyramid_sizes
 
 __all__ = ["ProtoObjectProposer", "AVSMProposalStage", "split_wrapped_boxes", "connected_components"]
-
-
-def _level_sizes(height: int, width: int, levels: int, factor: float) -> List[Tuple[int, int]]:
-    sizes: List[Tuple[int, int]] = [(height, width)]
-    for _ in range(levels - 1):
-        h, w = sizes[-1]
-        sizes.append((int(math.ceil(factor * h)), int(math.ceil(factor * w))))
-    return sizes
 
 
 def _pad_hw(x: Tensor, wrap: bool, value: float) -> Tensor:
@@ -283,7 +276,7 @@ class ProtoObjectProposer(nn.Module):
             raise TypeError(f"saliency: expected a floating-point tensor, got {saliency.dtype}")
         hh, ww = image_size[0], image_size[1]
         n = max(len(grouping), self.collapse_level)
-        sizes = _level_sizes(hh, ww, n, self.factor)
+        sizes = pyramid_sizes(hh, ww, n, self.factor)
         hs, ws = sizes[self.collapse_level - 1]
         if saliency.shape[2] != hs or saliency.shape[3] != ws:
             raise ValueError(

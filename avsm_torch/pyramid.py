@@ -66,13 +66,11 @@ def to_frame(
         (..., h, w) -> (..., H', W')
     """
     frame = size if frame_size is None else frame_size
-    hw = (x.shape[-2], x.shape[-1])
-    if level_of(frame, hw, factor) is None:
+    k = level_of(frame, (x.shape[-2], x.shape[-1]), factor)
+    if k is None:
         return resize_to(x, size, kernel)
-    sh, sw = frame_scale(frame, hw, factor)
-    dh = float(size[0]) / float(frame[0])
-    dw = float(size[1]) / float(frame[1])
-    return resize_scaled(x, size, (sh * dh, sw * dw), kernel)
+    s = (1.0 / factor) ** (k - 1)
+    return resize_scaled(x, size, (s * size[0] / frame[0], s * size[1] / frame[1]), kernel)
 
 
 class ImagePyramid(nn.Module):
