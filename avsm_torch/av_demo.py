@@ -38,7 +38,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import torch
@@ -113,6 +113,16 @@ def object_states(t: float) -> Dict[str, Dict[str, Any]]:
 def _direction(x: float, y: float) -> Tuple[float, float]:
     """(azimuth, colatitude) of a point at fractions (x, y) of an equirectangular panorama."""
     return (math.pi - 2.0 * math.pi * x) % (2.0 * math.pi), math.pi * y
+
+
+def _sounding(spectra: Dict[str, np.ndarray], k: int, rate: float) -> Iterator[Tuple[np.ndarray, float, float]]:
+    """(spectrum, azimuth, colatitude) of each source that sounds in analysis frame k."""
+    states = object_states(k / rate)
+    for name in SOURCES:
+        s = spectra[name][k]
+        if np.any(s):
+            az, col = _direction(states[name]["x"], states[name]["y"])
+            yield s, az, col
 
 
 def _smooth_noise(rng: np.random.Generator, h: int, w: int, cell: float) -> np.ndarray:
@@ -295,12 +305,7 @@ def synthesize_mics(n_frames: int, geometry=None, rate: float = RATE, fs: float 
             responses[n] = (nz, _PlaneWaveResponse(geom, freqs[nz]))
         nz, response = responses[n]
         spec = np.zeros((geom.num_mics, n // 2 + 1), np.complex128)
-        states = object_states(k / rate)
-        for name in SOURCES:
-            s = spectra[name][k]
-            if not np.any(s):
-                continue
-            az, col = _direction(states[name]["x"], states[name]["y"])
+        for s, az, col in _sounding(spectra, k, rate):
             spec[:, nz] += response(az, col) * s[nz][None, :]
         out[:, a:b] = np.fft.irfft(spec, n=n, axis=1)
     return out
@@ -315,12 +320,7 @@ def synthesize_ambix(n_frames: int, order: int = 3, rate: float = RATE, fs: floa
     bounds = _frame_lengths(n_frames, fs, rate)
     out = np.zeros(((order + 1) ** 2, bounds[-1][1]), np.float64)
     for k, (a, b) in enumerate(bounds):
-        states = object_states(k / rate)
-        for name in SOURCES:
-            s = spectra[name][k]
-            if not np.any(s):
-                continue
-            az, col = _direction(states[name]["x"], states[name]["y"])
+        for s, az, col in _sounding(spectra, k, rate):
             y = real_sh(order, torch.tensor(az, dtype=torch.float64), torch.tensor(col, dtype=torch.float64), "sn3d").numpy()
             out[:, a:b] += y[:, None] * np.fft.irfft(s, n=b - a)[None, :]
     return out
