@@ -7,13 +7,13 @@ Example:
     >>> out.saliency.shape
     torch.Size([1, 1, 13, 16])
 """
-from .border_ownership import BorderOwnership
-from .centre_surround import CentreSurround
-from .edges import EdgeEnergy
-from .features import FeatureExtractor
-from .grouping import Grouping
-from .merge import AcrossScaleMerge
-from .fusion import SeedFusion
+from .proto.border_ownership import BorderOwnership
+from .proto.centre_surround import CentreSurround
+from .proto.edges import EdgeEnergy
+from .proto.features import FeatureExtractor
+from .proto.grouping import Grouping
+from .proto.merge import AcrossScaleMerge
+from .models.fusion import SeedFusion
 from .models import (
     AVSMNet,
     AVSMOutput,
@@ -26,10 +26,10 @@ from .models import (
     register_model,
     upsample_to_frame,
 )
-from .normalization import CSNorm, IttiNorm, Rescale
-from .proto_object import ProtoObjectCore, SubChannelLayout
-from .pyramid import ImagePyramid
-from .resize import MatlabResize
+from .ops.normalization import CSNorm, IttiNorm, Rescale
+from .proto.core import ProtoObjectCore, SubChannelLayout
+from .proto.pyramid import ImagePyramid
+from .ops.resize import MatlabResize
 
 __version__ = "0.1.0"
 

@@ -3,7 +3,7 @@
 Images are RGB uint8 numpy arrays (H, W, 3) in and out; maps are 2-D (numpy or torch; a
 (1, h, w) or (1, 1, h, w) tensor is accepted) at their native resolution, usually pyramid
 level 8. Upsampling to the frame uses the project's MATLAB-exact cubic resize with the pyramid's
-geometry (:func:`avsm_torch.pyramid.to_frame`: a map whose size is a level of the frame's
+geometry (:func:`avsm_torch.proto.pyramid.to_frame`: a map whose size is a level of the frame's
 half-octave pyramid is placed where that level lies on the frame, not stretched over it as
 ALGORITHM.md §10's size form would; other maps use the size form); values are clipped to the
 colour range for display only.
@@ -95,13 +95,13 @@ def _check_size(size: Any, name: str = "size") -> Tuple[int, int]:
 
 def _upsample(m: np.ndarray, size: Optional[Tuple[int, int]], frame_size: Optional[Tuple[int, int]] = None) -> np.ndarray:
     """MATLAB-exact cubic resampling of the last two dims onto the grid ``size`` with the
-    pyramid's geometry (:func:`avsm_torch.pyramid.to_frame`; ``frame_size``: the frame the map
+    pyramid's geometry (:func:`avsm_torch.proto.pyramid.to_frame`; ``frame_size``: the frame the map
     belongs to when ``size`` is a rescaled view of it). Identity when the size is the same."""
     if size is None or tuple(size) == m.shape[-2:]:
         return m
     import torch
 
-    from .pyramid import to_frame  # the project's MATLAB-exact resampling, level geometry
+    from .proto.pyramid import to_frame  # the project's MATLAB-exact resampling, level geometry
 
     # float32 is ample for display and contours, and about twice as fast as float64
     x = torch.from_numpy(np.ascontiguousarray(m, dtype=np.float32))

@@ -17,7 +17,7 @@ import avsm_torch
 from avsm_torch.audio import pixel_to_direction, real_sh
 from avsm_torch.models.avsm import AVSMNet
 from avsm_torch.models.stream import AVSMStream
-from avsm_torch.pyramid import pyramid_sizes
+from avsm_torch.proto.pyramid import pyramid_sizes
 
 torch.set_num_threads(2)
 
@@ -144,28 +144,28 @@ def test_absent_or_silent_audio_falls_back_to_visual(model, scenes):
     for out in (none, silent):
         assert torch.isfinite(out.avsm1).all()
         assert torch.allclose(out.avsm1, out.vsm, atol=1e-6)  # documented: weights renormalised
-        rv = avsm_torch.normalization.lin_rescale(out.vsm)
+        rv = avsm_torch.ops.normalization.lin_rescale(out.vsm)
         assert torch.allclose(out.avsm2, rv, atol=1e-6) and torch.allclose(out.avsm3, rv, atol=1e-6)
         assert float(out.asm.abs().max()) == 0.0
     literal = avsm_torch.create_model("avsm1", fusion={"absent_channel": "zero"})
     with torch.no_grad():
         lit = literal(f0, next_frame=f1)
     cm = lit.conspicuity
-    r = {k: avsm_torch.normalization.lin_rescale(v) for k, v in cm.items()}
+    r = {k: avsm_torch.ops.normalization.lin_rescale(v) for k, v in cm.items()}
     assert torch.allclose(lit.avsm1, 0.2 * (r["intensity"] + r["color"] + r["orientation"] + r["motion"]), atol=1e-6)
 
 
 def test_fusion_formulas(scenes):
     out = scenes["both"]
-    r = {k: avsm_torch.normalization.lin_rescale(v) for k, v in out.conspicuity.items()}
+    r = {k: avsm_torch.ops.normalization.lin_rescale(v) for k, v in out.conspicuity.items()}
     vsm = 0.25 * (r["intensity"] + r["color"] + r["orientation"] + r["motion"])
     assert torch.allclose(out.vsm, vsm, atol=1e-6)
     assert torch.allclose(out.asm, r["audio"], atol=1e-6)
     assert torch.allclose(out.avsm1, 0.2 * (4 * vsm + r["audio"]), atol=1e-6)
-    rv = avsm_torch.normalization.lin_rescale(vsm)
+    rv = avsm_torch.ops.normalization.lin_rescale(vsm)
     assert torch.allclose(out.avsm2, 0.5 * (rv + r["audio"]), atol=1e-6)
     a3 = rv + r["audio"] + rv * r["audio"]
-    assert torch.allclose(out.avsm3, avsm_torch.normalization.lin_rescale(a3), atol=1e-6)
+    assert torch.allclose(out.avsm3, avsm_torch.ops.normalization.lin_rescale(a3), atol=1e-6)
 
 
 def test_input_routes_agree(model):
@@ -340,7 +340,7 @@ def test_model_on_a_real_clip():
     moving = activity >= torch.quantile(activity, 0.8)
     static = activity <= torch.quantile(activity, 0.4)
     m = out.motion[0, 0]
-    cm = avsm_torch.normalization.lin_rescale(out.conspicuity["motion"])
+    cm = avsm_torch.ops.normalization.lin_rescale(out.conspicuity["motion"])
     cm_up = avsm_torch.upsample_to_frame(cm, (136, 320), clip=False)[0, 0]
     print(
         f"\n[clip] bikes 136x320: motion map moving {float(m[moving].mean()):.2f} px vs static {float(m[static].mean()):.2f} px; "

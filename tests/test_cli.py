@@ -22,7 +22,7 @@ import torch
 
 import avsm_torch
 from avsm_torch.cli import main
-from avsm_torch.cli.demo import OBJECTS, make_demo_scene
+from avsm_torch.synthetic.still_scene import OBJECTS, make_demo_scene
 from avsm_torch.io import read_frame_rgb
 
 H, W = 96, 128

@@ -9,11 +9,11 @@ import pytest
 import torch
 
 import avsm_torch
-from avsm_torch.filters import border_ownership_kernels, dog_kernel, gabor_kernel, zero_crossing_radius
-from avsm_torch.normalization import itti_normalize, lin_rescale
-from avsm_torch.proto_object import ProtoObjectCore, SubChannelLayout
-from avsm_torch.pyramid import ImagePyramid, level_of, pyramid_sizes, to_frame
-from avsm_torch.resize import resize_to
+from avsm_torch.ops.kernels import border_ownership_kernels, dog_kernel, gabor_kernel, zero_crossing_radius
+from avsm_torch.ops.normalization import itti_normalize, lin_rescale
+from avsm_torch.proto.core import ProtoObjectCore, SubChannelLayout
+from avsm_torch.proto.pyramid import ImagePyramid, level_of, pyramid_sizes, to_frame
+from avsm_torch.ops.resize import resize_to
 
 torch.set_num_threads(2)
 
@@ -244,7 +244,7 @@ def test_fused_level_bank_equals_stage_modules():
 
 def test_border_ownership_fast_path_equals_general_formula():
     """w_opp = 1 uses two combined correlations per orientation; the four-product formula agrees."""
-    from avsm_torch.border_ownership import BorderOwnership
+    from avsm_torch.proto.border_ownership import BorderOwnership
 
     fast = BorderOwnership().double()
     general = BorderOwnership(w_opp=0.5).double()
@@ -263,7 +263,7 @@ def test_border_ownership_fast_path_equals_general_formula():
 def test_border_ownership_in_place_path_equals_autograd_path(alpha):
     """Without gradients the BO responses are computed in place; with gradients the same formula
     runs out of place (autograd-safe). Both give the same bits, and the gradient path backpropagates."""
-    from avsm_torch.border_ownership import BorderOwnership
+    from avsm_torch.proto.border_ownership import BorderOwnership
 
     bo = BorderOwnership(alpha=alpha).double()
     g = torch.Generator().manual_seed(3)
@@ -285,7 +285,7 @@ def test_border_ownership_in_place_path_equals_autograd_path(alpha):
 def test_spectral_same_mode_equals_zero_padded_correlation(size):
     """SpectralCorrelator.same (no padded copy, centred kernel spectrum) equals the correlation of
     the zero-padded planes, Σ_c X_c ⋆ K_c, computed directly."""
-    from avsm_torch.spectral import SpectralCorrelator
+    from avsm_torch.ops.spectral import SpectralCorrelator
 
     g = torch.Generator().manual_seed(4)
     k = torch.randn(3, 13, 9, generator=g, dtype=torch.float64)
@@ -297,7 +297,7 @@ def test_spectral_same_mode_equals_zero_padded_correlation(size):
 
 
 def test_grouping_gradient_path_equals_in_place_path():
-    from avsm_torch.grouping import Grouping
+    from avsm_torch.proto.grouping import Grouping
 
     gr = Grouping().double()
     g = torch.Generator().manual_seed(6)
@@ -314,7 +314,7 @@ def test_grouping_gradient_path_equals_in_place_path():
 
 
 def test_grouping_fft_path_equals_direct_path():
-    from avsm_torch.grouping import Grouping
+    from avsm_torch.proto.grouping import Grouping
 
     g = torch.Generator().manual_seed(2)
     bp = torch.rand(1, 2, 4, 60, 70, generator=g, dtype=torch.float64)

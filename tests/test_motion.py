@@ -21,7 +21,7 @@ import torch.nn.functional as F
 from avsm_torch.flow import ClassicFlow, OpenCVFlow, RAFTFlow
 from avsm_torch.flow.median import median3, median_exact, median_separable5
 from avsm_torch.flow.sampling import bspline_smooth, decimate2, upsample_flow2, warp_bspline
-from avsm_torch.motion import MotionMagnitude, MotionStream, OpticalFlow, flow_magnitude, motion_sequence
+from avsm_torch.flow.motion import MotionMagnitude, MotionStream, OpticalFlow, flow_magnitude, motion_sequence
 
 H, W = 128, 256
 MARGIN = 8  # border excluded from the endpoint error (pixels that leave the frame)

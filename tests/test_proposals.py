@@ -18,7 +18,7 @@ from torchvision.ops import box_iou
 
 import avsm_torch
 from avsm_torch.proposals import AVSMProposalStage, ProtoObjectProposer, connected_components, split_wrapped_boxes
-from avsm_torch.pyramid import pyramid_sizes
+from avsm_torch.proto.pyramid import pyramid_sizes
 
 F07 = 0.7071
 N_SCENES, BATCH, SIDE = 60, 10, 128

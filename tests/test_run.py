@@ -1,6 +1,6 @@
 """``avsm run`` end to end, its pairing of frames and audio, constant memory, and bad input.
 
-- End to end on the generated audio-visual clip (:mod:`avsm_torch.av_demo`, 96×192, 16 frames at
+- End to end on the generated audio-visual clip (:mod:`avsm_torch.synthetic.av_scene`, 96×192, 16 frames at
   10 frames/s; MP4 + 64-microphone rigid-sphere WAV + layout JSON): every output with the right
   frame count, the fusion invariant AVSM2 = ½(R(VSM) + ASM) on the saved stacks, and the claim
   that matters: while the humming drone sounds, its direction (its centre pixel) lies inside the
@@ -38,12 +38,12 @@ import pytest
 import soundfile as sf
 import torch
 
-from avsm_torch.av_demo import SOURCES, make_av_demo, plane_wave_field
+from avsm_torch.synthetic.av_scene import SOURCES, make_av_demo, plane_wave_field
 from avsm_torch.cli import main
 from avsm_torch.cli.run import _rss_mb, open_audio, open_video, paired_frames, run_video
 from avsm_torch.io import VideoWriter
-from avsm_torch.normalization import lin_rescale
-from avsm_torch.pyramid import pyramid_sizes
+from avsm_torch.ops.normalization import lin_rescale
+from avsm_torch.proto.pyramid import pyramid_sizes
 from avsm_torch.models import upsample_to_frame
 
 H, W = 96, 192
@@ -109,7 +109,7 @@ def test_av_demo_microphone_field_is_the_scattering_series(clip):
     assert np.allclose(p, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
     # ambiX variant: while only the drone sounds, x_nm(t) = Y_nm^SN3D(drone)·s(t)
     from avsm_torch.audio import real_sh
-    from avsm_torch.av_demo import synthesize_ambix
+    from avsm_torch.synthetic.av_scene import synthesize_ambix
 
     x = synthesize_ambix(2, order=2)  # frames 0 and 1: the loudspeaker is off
     d = clip.truth[0]["objects"]["drone"]

@@ -110,7 +110,7 @@ def test_float32_matches_reference(case):
 def test_stages_match_reference_grouping_maps():
     """Intermediate check: the intensity pyramid and the grouping maps G^k of the stage cases."""
     root = shared_dir("reference", "visual")
-    from avsm_torch.normalization import cs_normalize
+    from avsm_torch.ops.normalization import cs_normalize
 
     m = _model("float64")
     core = m.core

@@ -30,7 +30,7 @@ S8 = 0.7071**7  # level 8 of the frame's pyramid: cell centre i + 1/2 lies at (i
 
 def to_image_coords(x8, y8):
     """Level-8 pixel-centre coordinates -> image pixel coordinates (the pyramid's geometry,
-    :func:`avsm_torch.pyramid.to_frame`)."""
+    :func:`avsm_torch.proto.pyramid.to_frame`)."""
     return (x8 + 0.5) / S8 - 0.5, (y8 + 0.5) / S8 - 0.5
 
 

@@ -27,7 +27,7 @@ import torch.nn.functional as F
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from avsm_torch.motion import OpticalFlow  # noqa: E402
+from avsm_torch.flow.motion import OpticalFlow  # noqa: E402
 
 SIZES = [(256, 512), (512, 1024)]  # (H, W)
 

@@ -28,7 +28,7 @@ def run(threads: int = 2) -> None:
     """Print ``avsm run`` end-to-end frames/s and the share of each part (``threads`` torch threads)."""
     import torch
 
-    from avsm_torch.av_demo import make_av_demo
+    from avsm_torch.synthetic.av_scene import make_av_demo
     from avsm_torch.cli.run import run_video
 
     torch.set_num_threads(int(threads))

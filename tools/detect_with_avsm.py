@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import avsm_torch  # noqa: E402
 from avsm_torch.io import VideoReader, read_frame_rgb, save_image_atomic  # noqa: E402
-from avsm_torch.normalization import lin_rescale  # noqa: E402
+from avsm_torch.ops.normalization import lin_rescale  # noqa: E402
 from avsm_torch.proposals import AVSMProposalStage, ProtoObjectProposer  # noqa: E402
 from avsm_torch.viz import heatmap  # noqa: E402
 

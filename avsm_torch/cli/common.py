@@ -152,7 +152,7 @@ def peak_of(sal: np.ndarray, size: Tuple[int, int]) -> Dict[str, Any]:
     """Peak of the native map and its location in input pixels (pixel centres at integers).
 
     The location is where the peak cell lands on the heat map and the overlay, which put the map
-    on the input with the pyramid's geometry (:func:`avsm_torch.pyramid.to_frame`): the cell
+    on the input with the pyramid's geometry (:func:`avsm_torch.proto.pyramid.to_frame`): the cell
     (i, j) of a level-k map is centred at ``x = (j + 0.5)·s - 0.5``, ``y = (i + 0.5)·s - 0.5``
     with ``s = 0.7071^-(k-1)`` (a map that is no pyramid level: ``s = W/w``, ``H/h``). Ties go
     to the first cell in row-major order.
@@ -160,7 +160,7 @@ def peak_of(sal: np.ndarray, size: Tuple[int, int]) -> Dict[str, Any]:
     Returns:
         ``value``, ``map_row``, ``map_col``, ``x``, ``y``.
     """
-    from ..pyramid import frame_scale
+    from ..proto.pyramid import frame_scale
 
     sh, sw = frame_scale(size, sal.shape)
     i, j = np.unravel_index(int(np.argmax(sal)), sal.shape)

@@ -765,7 +765,7 @@ def _run(reader, audio_input, out_dir: Path, model_name, channels, wanted, dev, 
     output = str(cfg["output"])
     proposer = None
     if want_props:
-        from ..proposals import ProtoObjectProposer
+        from ..proposals.proposer import ProtoObjectProposer
 
         pyr = cfg["pyramid"]
         factor = float(pyr["factor_half"] if pyr["mode"] == "half" else pyr["factor_full"])

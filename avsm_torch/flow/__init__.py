@@ -1,4 +1,4 @@
-"""Optical-flow backends for the motion channel (see :mod:`avsm_torch.motion` for the public front).
+"""Optical-flow backends for the motion channel (see :mod:`avsm_torch.flow.motion` for the public front).
 
 - :class:`ClassicFlow` (``backend="torch"``): torch-native Sun–Roth–Black-style coarse-to-fine
   robust flow with median filtering; batched, device-agnostic, TorchScript-scriptable.

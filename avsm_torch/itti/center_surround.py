@@ -14,7 +14,7 @@ from typing import Dict, List, Sequence, Tuple
 import torch
 from torch import Tensor, nn
 
-from ..resize import MatlabResize
+from ..ops.resize import MatlabResize
 
 __all__ = ["cs_pairs", "attenuation_width", "CenterSurround"]
 

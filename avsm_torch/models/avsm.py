@@ -3,7 +3,7 @@
 Channels I, C, O (Russell et al. 2014), M (optical-flow magnitude) and A (SH-beamformed loudness
 registered to the panorama) all run through the same proto-object core: M and A are extra DoG
 sub-channels in the channel dimension, not a separate loop. The conspicuity maps are fused into
-VSM, ASM and AVSM1-3 (:mod:`avsm_torch.fusion`).
+VSM, ASM and AVSM1-3 (:mod:`avsm_torch.models.fusion`).
 """
 from __future__ import annotations
 
@@ -13,12 +13,12 @@ import torch
 from torch import Tensor, nn
 
 from ..audio import ArrayGeometry, AudioBeamformer, SphereToImage, SphericalArrayEncoder
-from ..features import FeatureExtractor, check_frame
-from ..fusion import ALL_CHANNELS, SeedFusion
-from ..motion import MotionMagnitude
-from ..proto_object import ProtoObjectCore, layout_for
-from ..pyramid import to_frame
-from ..resize import resize_to
+from ..proto.features import FeatureExtractor, check_frame
+from .fusion import ALL_CHANNELS, SeedFusion
+from ..flow.motion import MotionMagnitude
+from ..proto.core import ProtoObjectCore, layout_for
+from ..proto.pyramid import to_frame
+from ..ops.resize import resize_to
 
 __all__ = ["AVSMOutput", "AVSMNet", "upsample_to_frame", "OUTPUTS"]
 
@@ -55,7 +55,7 @@ def upsample_to_frame(
     """Upsample a level-8 map (B, 1, h, w) to the frame size ``(H, W)`` (MATLAB-exact cubic).
 
     ``registration="pyramid"`` (default) places each level-8 cell where the pyramid put it
-    (:func:`~avsm_torch.pyramid.to_frame`: centre (i + ½)/factor⁷ in frame pixels);
+    (:func:`~avsm_torch.proto.pyramid.to_frame`: centre (i + ½)/factor⁷ in frame pixels);
     ``"size"`` is ALGORITHM.md §10's literal size form of Z, which stretches the level-8 grid
     over the frame and so shifts salient regions towards the top-left corner (the coarse levels
     overhang the frame because of the ceiling in the level sizes). With single disks of radius
@@ -81,7 +81,7 @@ class AVSMNet(nn.Module):
         channels: subset of ("intensity", "color", "orientation", "motion", "audio").
         output: which map ``saliency`` returns: "vsm", "asm", "avsm1", "avsm2" or "avsm3".
         vsm_weights, avsm1_weights, avsm2_weights, avsm3_rescale, final_rescale,
-        conspicuity_norm_before_rescale, absent: fusion options (:class:`~avsm_torch.fusion.SeedFusion`).
+        conspicuity_norm_before_rescale, absent: fusion options (:class:`~avsm_torch.models.fusion.SeedFusion`).
         lum_mask_frac: colour luminance mask (0.1).
         flow_backend: motion backend ("torch" default, scriptable; "opencv-dis",
             "opencv-farneback", "raft" run outside the graph).
@@ -102,14 +102,14 @@ class AVSMNet(nn.Module):
         yaw, azimuth_direction, mercator_lat_top: panorama registration (AUDIO.md §7).
         frame_size: (H, W) to prebuild the sphere→frame warp (needed under TorchScript); in
             eager mode warps are built and cached for each new frame size.
-        **core: parameters of :class:`~avsm_torch.proto_object.ProtoObjectCore`.
+        **core: parameters of :class:`~avsm_torch.proto.core.ProtoObjectCore`.
 
     Shape:
         - frame, next_frame: (B, 3, H, W) float (any range) or uint8.
         - flow: (B, 2, H, W) optical flow (pixels), instead of ``next_frame``.
         - motion_map: (B, 1, H, W) ready flow magnitude, instead of either.
         - No motion input: the motion map is zero (a still frame); no audio input: the
-          audio channel is absent (see :class:`~avsm_torch.fusion.SeedFusion`).
+          audio channel is absent (see :class:`~avsm_torch.models.fusion.SeedFusion`).
         - audio: (B, (N+1)², T) ambiX (ACN/SN3D) frames; mics: (B, M, T) microphone frames;
           audio_map: (B, 1, n_el, n_az) ready sphere map.
         - Output: :class:`AVSMOutput`.

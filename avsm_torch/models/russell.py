@@ -6,9 +6,9 @@ from typing import Dict, List, NamedTuple, Sequence
 import torch
 from torch import Tensor, nn
 
-from ..features import FeatureExtractor, check_frame
-from ..normalization import itti_normalize
-from ..proto_object import ProtoObjectCore, layout_for
+from ..proto.features import FeatureExtractor, check_frame
+from ..ops.normalization import itti_normalize
+from ..proto.core import ProtoObjectCore, layout_for
 
 __all__ = ["SaliencyOutput", "Russell2014"]
 
@@ -37,7 +37,7 @@ class Russell2014(nn.Module):
         lum_mask_frac: colour luminance mask fraction (0.1).
         reference_weight: the hard-coded 1/3 of the reference combination.
         min_size: smallest accepted input side (3: every half-octave level is then >= 3×3).
-        **core: parameters of :class:`~avsm_torch.proto_object.ProtoObjectCore`.
+        **core: parameters of :class:`~avsm_torch.proto.core.ProtoObjectCore`.
 
     Shape:
         - Input: (B, 3, H, W), float (any range; global min-max normalised) or uint8.

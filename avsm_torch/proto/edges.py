@@ -9,7 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from .filters import gabor_kernel
+from ..ops.kernels import gabor_kernel
 
 __all__ = ["EdgeEnergy"]
 

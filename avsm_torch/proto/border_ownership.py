@@ -18,8 +18,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from .filters import border_ownership_kernels
-from .resize import MatlabResize
+from ..ops.kernels import border_ownership_kernels
+from ..ops.resize import MatlabResize
 
 __all__ = ["BorderOwnership"]
 

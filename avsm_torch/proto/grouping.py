@@ -20,8 +20,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from .filters import border_ownership_kernels
-from .spectral import SpectralCorrelator
+from ..ops.kernels import border_ownership_kernels
+from ..ops.spectral import SpectralCorrelator
 
 __all__ = ["Grouping"]
 

@@ -5,7 +5,7 @@ from typing import List
 
 from torch import Tensor, nn
 
-from .resize import MatlabResize
+from ..ops.resize import MatlabResize
 
 __all__ = ["AcrossScaleMerge"]
 

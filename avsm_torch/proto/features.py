@@ -1,7 +1,7 @@
 """Feature channels of the proto-object model: frame normalisation, intensity, colour opponency.
 
 ALGORITHM.md §1.1-§1.4. The orientation sub-channels carry the intensity map itself; they differ
-only in their centre-surround kernel (see :mod:`avsm_torch.centre_surround`).
+only in their centre-surround kernel (see :mod:`avsm_torch.proto.centre_surround`).
 """
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from typing import Tuple
 import torch
 from torch import Tensor, nn
 
-from .normalization import lin_rescale
+from ..ops.normalization import lin_rescale
 
 __all__ = ["normalize_frame", "intensity", "color_opponency", "FeatureExtractor", "check_frame"]
 

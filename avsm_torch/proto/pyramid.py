@@ -6,7 +6,7 @@ from typing import List, Optional, Tuple
 
 from torch import Tensor, nn
 
-from .resize import MatlabResize, resize_scaled, resize_to
+from ..ops.resize import MatlabResize, resize_scaled, resize_to
 
 __all__ = ["pyramid_sizes", "level_of", "frame_scale", "to_frame", "ImagePyramid"]
 
@@ -79,7 +79,7 @@ class ImagePyramid(nn.Module):
     Args:
         levels: number of levels (10).
         factor: 0.7071 (half-octave, the literal value) or 0.5 (full-octave).
-        boundary, variant: resampling options of :class:`~avsm_torch.resize.MatlabResize`.
+        boundary, variant: resampling options of :class:`~avsm_torch.ops.resize.MatlabResize`.
 
     Shape:
         (B, C, H, W) -> list of ``levels`` tensors (B, C, H_l, W_l).

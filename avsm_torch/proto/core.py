@@ -14,11 +14,11 @@ from torch import Tensor, nn
 from .border_ownership import BorderOwnership
 from .centre_surround import CentreSurround
 from .edges import EdgeEnergy
-from .filters import dog_kernel, zero_crossing_radius
+from ..ops.kernels import dog_kernel, zero_crossing_radius
 from .grouping import Grouping
 from .level_bank import LevelFilterBank
 from .merge import AcrossScaleMerge
-from .normalization import cs_normalize, itti_normalize
+from ..ops.normalization import cs_normalize, itti_normalize
 from .pyramid import ImagePyramid
 
 __all__ = ["SubChannelLayout", "ProtoObjectCore", "ProtoObjectMaps", "MAP_SLOTS", "layout_for"]

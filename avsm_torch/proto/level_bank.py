@@ -4,8 +4,8 @@ The centre-surround kernels (DoG, orientation Gabors) and the edge Gabors (even,
 the same replicate-padded input maps, so they run as output channels of a single correlation,
 the kernels zero-padded to a common size (which changes no output). On the CPU, one
 correlation with 13 output channels is several times faster than six with 1-4 outputs each.
-The stage modules :class:`~avsm_torch.centre_surround.CentreSurround` and
-:class:`~avsm_torch.edges.EdgeEnergy` define the kernels and compute the same maps one by one.
+The stage modules :class:`~avsm_torch.proto.centre_surround.CentreSurround` and
+:class:`~avsm_torch.proto.edges.EdgeEnergy` define the kernels and compute the same maps one by one.
 """
 from __future__ import annotations
 

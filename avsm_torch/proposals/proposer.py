@@ -65,10 +65,10 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torchvision.ops import batched_nms
 
-from .normalization import lin_rescale
-from .pyramid import pyramid_sizes
+from ..ops.normalization import lin_rescale
+from ..proto.pyramid import pyramid_sizes
 
-__all__ = ["ProtoObjectProposer", "AVSMProposalStage", "split_wrapped_boxes", "connected_components"]
+__all__ = ["ProtoObjectProposer", "split_wrapped_boxes", "connected_components"]
 
 
 def _pad_hw(x: Tensor, wrap: bool, value: float) -> Tensor:
@@ -591,12 +591,3 @@ class ProtoObjectProposer(nn.Module):
             raise ValueError(f"image_size: expected (H, W), got {image_size!r}")
         return self.propose(sal, grp, [int(image_size[0]), int(image_size[1])])
 
-
-def __getattr__(name: str):
-    # AVSMProposalStage lives in detector.py (it needs torchvision's detection types); imported
-    # lazily so that the two modules do not import each other at load time.
-    if name == "AVSMProposalStage":
-        from .detector import AVSMProposalStage
-
-        return AVSMProposalStage
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

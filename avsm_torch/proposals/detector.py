@@ -30,7 +30,7 @@ import torch
 from torch import Tensor, nn
 from torchvision.models.detection.image_list import ImageList
 
-from .proposals import ProtoObjectProposer
+from .proposer import ProtoObjectProposer
 
 __all__ = ["AVSMProposalStage"]
 

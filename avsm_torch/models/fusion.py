@@ -24,7 +24,7 @@ from typing import Dict, List, NamedTuple
 import torch
 from torch import Tensor, nn
 
-from .normalization import itti_normalize, lin_rescale
+from ..ops.normalization import itti_normalize, lin_rescale
 
 __all__ = ["FusionMaps", "SeedFusion", "VISUAL", "ALL_CHANNELS"]
 

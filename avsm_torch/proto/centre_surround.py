@@ -12,7 +12,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from .filters import dog_kernel, gabor_kernel, pad_kernels
+from ..ops.kernels import dog_kernel, gabor_kernel, pad_kernels
 
 __all__ = ["CentreSurround"]
 

@@ -26,7 +26,7 @@ A one-frame sequence has no flow at all and always gets a zero map.
 
 Example:
     >>> import torch
-    >>> from avsm_torch.motion import OpticalFlow, MotionMagnitude
+    >>> from avsm_torch.flow.motion import OpticalFlow, MotionMagnitude
     >>> f0 = torch.rand(1, 3, 64, 96); f1 = torch.roll(f0, 2, dims=-1)
     >>> OpticalFlow()(f0, f1).shape
     torch.Size([1, 2, 64, 96])
@@ -40,7 +40,10 @@ from typing import Any, List, Optional
 import torch
 from torch import Tensor, nn
 
-from .flow import ClassicFlow, OpenCVFlow, RAFTFlow, check_flow, check_frame, check_frame_pair
+from .classic import ClassicFlow
+from .frames import check_flow, check_frame, check_frame_pair
+from .opencv import OpenCVFlow
+from .raft import RAFTFlow
 
 __all__ = [
     "BACKENDS",

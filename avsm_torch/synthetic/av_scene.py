@@ -209,7 +209,7 @@ def frame_truth(k: int, rate: float, height: int, width: int) -> Dict[str, Any]:
 
 
 def _frame_lengths(n_frames: int, fs: float, rate: float) -> List[Tuple[int, int]]:
-    from .io.pairing import hop_bounds
+    from ..io.pairing import hop_bounds
 
     return [hop_bounds(k, fs, rate) for k in range(n_frames)]
 
@@ -218,8 +218,8 @@ class _PlaneWaveResponse:
     """Capsule SH matrix and mode strengths of one array and frequency grid, built once."""
 
     def __init__(self, geometry, freqs_hz: np.ndarray, order: Optional[int] = None) -> None:
-        from .audio.radial import mode_strength, wavenumber_radius
-        from .audio.sh import real_sh
+        from ..audio.radial import mode_strength, wavenumber_radius
+        from ..audio.sh import real_sh
 
         f = np.asarray(freqs_hz, dtype=np.float64).reshape(-1)
         kr = wavenumber_radius(f, geometry.radius, SPEED_OF_SOUND)
@@ -229,7 +229,7 @@ class _PlaneWaveResponse:
         self.degree = np.array([math.isqrt(i) for i in range((self.order + 1) ** 2)])
 
     def __call__(self, azimuth: float, colatitude: float) -> np.ndarray:
-        from .audio.sh import real_sh
+        from ..audio.sh import real_sh
 
         y_src = real_sh(self.order, torch.tensor(float(azimuth), dtype=torch.float64),
                         torch.tensor(float(colatitude), dtype=torch.float64), "orthonormal").numpy()
@@ -290,7 +290,7 @@ def synthesize_mics(n_frames: int, geometry=None, rate: float = RATE, fs: float 
         geometry: the array (default ``ArrayGeometry.preset("visisonics64")``).
         rate, fs, band, seed: frame rate, sample rate, band (Hz) and the phases' seed.
     """
-    from .audio import ArrayGeometry
+    from ..audio import ArrayGeometry
 
     geom = ArrayGeometry.preset("visisonics64") if geometry is None else geometry
     spectra = source_signals(n_frames, rate, fs, band, seed)
@@ -314,7 +314,7 @@ def synthesize_mics(n_frames: int, geometry=None, rate: float = RATE, fs: float 
 def synthesize_ambix(n_frames: int, order: int = 3, rate: float = RATE, fs: float = FS,
                      band: Tuple[float, float] = BAND, seed: int = 0) -> np.ndarray:
     """ambiX (ACN/SN3D) of the same sources: x_nm(t) = Σ_s Y_nm^{SN3D}(Ω_s(t_k))·s(t); ((N+1)², T)."""
-    from .audio.sh import real_sh
+    from ..audio.sh import real_sh
 
     spectra = source_signals(n_frames, rate, fs, band, seed)
     bounds = _frame_lengths(n_frames, fs, rate)
@@ -349,7 +349,7 @@ def _write_wav(path: Path, x: np.ndarray, fs: int) -> Path:
     """(C, T) float signal → 16-bit PCM WAV, peak-normalised to 0.5 (written atomically)."""
     import soundfile as sf
 
-    from .io.writers import temporary_path
+    from ..io.writers import temporary_path
 
     peak = float(np.abs(x).max())
     y = (x / peak * 0.5) if peak > 0 else x
@@ -390,8 +390,8 @@ def make_av_demo(
         :class:`AVDemo` (paths, size, rate, fs, frame count, per-frame truth from
         :func:`frame_truth`).
     """
-    from .audio import ArrayGeometry
-    from .io.writers import VideoWriter, save_json_atomic
+    from ..audio import ArrayGeometry
+    from ..io.writers import VideoWriter, save_json_atomic
 
     h, w = _check_size(height, width)
     if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
