@@ -233,13 +233,39 @@ def test_yaml_travels_with_the_package(tmp_path):
     cfg = avsm_torch.get_config("russell2014")
     assert cfg["pyramid"]["factor_half"] == 0.7071 and cfg["merge"]["collapse_level"] == 8
 
-def test_fused_level_bank_equals_stage_modules():
-    """The one-correlation level bank gives exactly the CentreSurround and EdgeEnergy maps."""
+def _replicate_correlate(x: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+    """Oracle: (B, U, H, W) maps each correlated with one odd-sized kernel, replicate padding."""
+    b, u, h, w = x.shape
+    ph, pw = k.shape[0] // 2, k.shape[1] // 2
+    xp = torch.nn.functional.pad(x.reshape(b * u, 1, h, w), [pw, pw, ph, ph], mode="replicate")
+    return torch.nn.functional.conv2d(xp, k[None, None].to(x.dtype)).reshape(b, u, h, w)
+
+
+def test_fused_level_bank_equals_one_correlation_per_kernel():
+    """The level bank's shared correlations give the CS responses (DoG of the DoG sub-channels'
+    maps, orientation Gabors of the intensity map) and the edge energies sqrt(E² + O²) that one
+    replicate-padded correlation per kernel and map gives."""
     core = avsm_torch.create_model("russell2014", dtype="float64").core
+    bank = core.level_bank
     p = torch.rand(2, 5, 37, 45, dtype=torch.float64)
-    s, c = core.level_bank(p)
-    assert torch.allclose(s, core.cs(p), rtol=0, atol=1e-13)
-    assert torch.allclose(c, core.edges(p), rtol=0, atol=1e-13)
+    s, c = bank(p)
+    cs_k = bank.cs.kernel_list()
+    dog = _replicate_correlate(p, cs_k[0])
+    ori = torch.cat([_replicate_correlate(p[:, :1], k) for k in cs_k[1:]], 1)
+    want_s = torch.cat([dog.index_select(1, bank.cs.dog_index), ori], 1)
+    ek = bank.edges.kernel_list()
+    n = len(ek) // 2
+    want_c = torch.stack([torch.hypot(_replicate_correlate(p, ek[o]), _replicate_correlate(p, ek[n + o])) for o in range(n)], 2)
+    assert [tuple(k.shape) for k in ek[:n]] == [(11, 19), (15, 15), (19, 11), (15, 15)]
+    assert s.shape == (2, 9, 37, 45) and c.shape == (2, 5, 4, 37, 45)
+    assert torch.allclose(s, want_s, rtol=0, atol=1e-13)
+    assert torch.allclose(c, want_c, rtol=0, atol=1e-13)
+
+
+def _bo_all_levels(bo, light, dark, edges):
+    side = bo.side_table(light, dark)
+    out = [bo(side, k, edges[k]) for k in range(len(edges))]
+    return [o[0] for o in out], [o[1] for o in out]
 
 
 def test_border_ownership_fast_path_equals_general_formula():
@@ -254,7 +280,7 @@ def test_border_ownership_fast_path_equals_general_formula():
     light = [torch.rand(1, 2, h, w, generator=g, dtype=torch.float64) for h, w in sizes]
     dark = [torch.rand(1, 2, h, w, generator=g, dtype=torch.float64) * (torch.rand(1, 2, h, w, generator=g) > 0.5) for h, w in sizes]
     edges = [torch.rand(1, 2, 4, h, w, generator=g, dtype=torch.float64) for h, w in sizes]
-    a, b = fast(light, dark, edges), general(light, dark, edges)
+    a, b = _bo_all_levels(fast, light, dark, edges), _bo_all_levels(general, light, dark, edges)
     for x, y in zip(a[0] + a[1], b[0] + b[1]):
         assert torch.allclose(x, y, rtol=1e-12, atol=1e-10)
 
@@ -272,9 +298,9 @@ def test_border_ownership_in_place_path_equals_autograd_path(alpha):
     dark = [torch.rand(1, 2, h, w, generator=g, dtype=torch.float64) for h, w in sizes]
     edges = [torch.rand(1, 2, 4, h, w, generator=g, dtype=torch.float64) for h, w in sizes]
     with torch.no_grad():
-        quick = bo(light, dark, edges)
+        quick = _bo_all_levels(bo, light, dark, edges)
     light[0].requires_grad_(True)
-    slow = bo(light, dark, edges)
+    slow = _bo_all_levels(bo, light, dark, edges)
     for x, y in zip(quick[0] + quick[1], slow[0] + slow[1]):
         assert torch.equal(x, y.detach())
     sum(t.sum() for t in slow[0] + slow[1]).backward()

@@ -125,11 +125,13 @@ def test_stages_match_reference_grouping_maps():
             pyr = core.pyramid(maps - maps.amin(dim=(-2, -1), keepdim=True))
             light, dark, edges = [], [], []
             for p in pyr:
-                lt, dk = cs_normalize(core.cs(p))
+                s, c = core.level_bank(p)
+                lt, dk = cs_normalize(s)
                 light.append(lt)
                 dark.append(dk)
-                edges.append(core.edges(p).index_select(1, core.sub_source))
-            bps, bms = core.bo(light, dark, edges)
+                edges.append(c.index_select(1, core.sub_source))
+            side = core.bo.side_table(light, dark)
+            bps, bms = zip(*[core.bo(side, k, edges[k]) for k in range(len(edges))])
         names = ["I_1", "C_1", "C_2", "C_3", "C_4", "O_1", "O_2", "O_3", "O_4"]
         np.testing.assert_allclose(inten[0, 0].numpy(), np.load(stages / "chan_I_1.npy"), rtol=0, atol=1e-12)
         worst = 0.0

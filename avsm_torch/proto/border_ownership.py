@@ -12,16 +12,32 @@ so two correlations per orientation replace four. Any other w_opp uses the four 
 from __future__ import annotations
 
 import math
-from typing import Dict, List, Sequence, Tuple
+from typing import Dict, List, NamedTuple, Sequence, Tuple
 
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from ..ops.conv import correlate2d
 from ..ops.kernels import border_ownership_kernels
 from ..ops.resize import MatlabResize
 
-__all__ = ["BorderOwnership"]
+__all__ = ["BorderOwnership", "SideTable"]
+
+
+class SideTable(NamedTuple):
+    """Side products of every pyramid level, ready for the cross-scale sums.
+
+    Attributes:
+        table: (Σ_l H_l·W_l, B·S·P) one row per pixel of every level (level order), one
+            column per plane.
+        sizes: [H_l, W_l] of every level.
+        lead: [B, S, P], the planes' leading shape.
+    """
+
+    table: Tensor
+    sizes: List[List[int]]
+    lead: List[int]
 
 
 class BorderOwnership(nn.Module):
@@ -36,10 +52,13 @@ class BorderOwnership(nn.Module):
         alpha: BO gain α_bo (1).
         w_opp: opposite-polarity inhibition w_opp (1).
 
+    Use: ``side = bo.side_table(light, dark)`` once per frame, then ``bp, bm = bo(side, k, edge_k)``
+    for each level k, so that only one level's responses exist at a time.
+
     Shape:
         - light, dark: lists over levels of (B, S, H_l, W_l)
-        - edges: list over levels of (B, S, n_orient, H_l, W_l)
-        - Output: (B⁺ list, B⁻ list), each level (B, S, n_orient, H_l, W_l)
+        - edge_k: (B, S, n_orient, H_k, W_k)
+        - Output: B⁺, B⁻ of level k, each (B, S, n_orient, H_k, W_k)
     """
 
     __annotations__ = {"_cache": Dict[str, Tensor]}
@@ -89,7 +108,7 @@ class BorderOwnership(nn.Module):
             x = torch.stack([light - dark, light + dark], 2)
         else:
             x = torch.stack([light, dark], 2)
-        y = F.conv2d(x.reshape(b * s, 2, h, w), self.weight.to(light.dtype), padding=self.pad)
+        y = correlate2d(x.reshape(b * s, 2, h, w), self.weight, padding=self.pad)
         return y.reshape(b, s, self.weight.shape[0], h, w)
 
     def _bag_index(self, sizes: List[List[int]], k: int, device: torch.device) -> Tensor:
@@ -119,29 +138,43 @@ class BorderOwnership(nn.Module):
             self._cache[key] = w.expand(idx.shape[0], levels - k).contiguous()
         return self._cache[key]
 
-    def accumulate(self, side: List[Tensor]) -> List[Tensor]:
-        """Ṽ^k = Σ_{l>=k} base^(l-1) · Z_nn(V^l; size_k) for every target level k.
+    def side_table(self, light: List[Tensor], dark: List[Tensor]) -> SideTable:
+        """Side products V^l of every level, as one pixel table (a row per pixel of every level,
+        in level order; a column per plane). Each level's products are computed and written
+        into the table in turn, so only one level's worth exists outside it at a time."""
+        levels = len(light)
+        lead = [int(d) for d in light[0].shape[:-2]]
+        planes = lead[0] * lead[1] * self.weight.shape[0]
+        sizes = [[int(v.shape[-2]), int(v.shape[-1])] for v in light]
+        rows = 0
+        for hw in sizes:
+            rows += hw[0] * hw[1]
+        table = torch.empty(rows, planes, dtype=light[0].dtype, device=light[0].device)
+        offset = 0
+        for l in range(levels):
+            with torch.autograd.profiler.record_function("avsm.bo.side_activity"):
+                v = self.side_activity(light[l], dark[l])
+            n_px = sizes[l][0] * sizes[l][1]
+            table[offset : offset + n_px].copy_(v.reshape(planes, n_px).t())  # autograd-safe (CopySlices)
+            offset += n_px
+        return SideTable(table, sizes, lead + [int(self.weight.shape[0])])
 
-        All levels go into one pixel table (a row per pixel of every level, a column per
-        plane); each target pixel is then a weighted bag of the table rows its nearest
-        neighbours occupy, one ``embedding_bag`` per target level, summed in level order.
+    def cross_scale(self, side: SideTable, k: int) -> Tensor:
+        """Ṽ^k = Σ_{l>=k} base^(l-1) · Z_nn(V^l; size_k), (B, S, P, H_k, W_k).
+
+        Each target pixel is a weighted bag of the table rows its nearest neighbours occupy on
+        the levels l >= k: one ``embedding_bag`` per target level, summed in level order.
         """
-        levels = len(side)
-        lead = side[0].shape[:-2]
-        planes = 1
-        for d in lead:
-            planes *= d
-        sizes = [[v.shape[-2], v.shape[-1]] for v in side]
-        table = torch.cat([v.reshape(planes, v.shape[-2] * v.shape[-1]).t() for v in side], 0)
-        out: List[Tensor] = []
-        for k in range(levels):
-            if k == levels - 1:
-                out.append(side[k] * (self.base**k))
-                continue
-            idx = self._bag_index(sizes, k, table.device)
-            acc = F.embedding_bag(idx, table, mode="sum", per_sample_weights=self._bag_weights(idx, k, levels, table))
-            out.append(acc.t().reshape(side[k].shape))
-        return out
+        sizes = side.sizes
+        levels = len(sizes)
+        table = side.table
+        shape = side.lead + sizes[k]
+        if k == levels - 1:
+            n_px = sizes[k][0] * sizes[k][1]
+            return (table[table.shape[0] - n_px :].t() * (self.base**k)).reshape(shape)
+        idx = self._bag_index(sizes, k, table.device)
+        acc = F.embedding_bag(idx, table, mode="sum", per_sample_weights=self._bag_weights(idx, k, levels, table))
+        return acc.t().reshape(shape)
 
     def responses(self, acc: Tensor, edge: Tensor) -> Tuple[Tensor, Tensor]:
         """B⁺ and B⁻ of one level from accumulated side products and edge energy C."""
@@ -174,16 +207,9 @@ class BorderOwnership(nn.Module):
         bm = torch.relu(edge * (1.0 + a * (lm - w * dp))) + torch.relu(edge * (1.0 + a * (dm - w * lp)))
         return bp, bm
 
-    def forward(self, light: List[Tensor], dark: List[Tensor], edges: List[Tensor]) -> Tuple[List[Tensor], List[Tensor]]:
-        with torch.autograd.profiler.record_function("avsm.bo.side_activity"):
-            side = [self.side_activity(light[i], dark[i]) for i in range(len(light))]
+    def forward(self, side: SideTable, k: int, edge: Tensor) -> Tuple[Tensor, Tensor]:
+        """B⁺, B⁻ of level ``k`` (0-based) from the side table and that level's edge energy."""
         with torch.autograd.profiler.record_function("avsm.bo.cross_scale"):
-            acc = self.accumulate(side)
-        bps: List[Tensor] = []
-        bms: List[Tensor] = []
-        for i in range(len(acc)):
-            with torch.autograd.profiler.record_function("avsm.bo.responses"):
-                bp, bm = self.responses(acc[i], edges[i])
-            bps.append(bp)
-            bms.append(bm)
-        return bps, bms
+            acc = self.cross_scale(side, k)
+        with torch.autograd.profiler.record_function("avsm.bo.responses"):
+            return self.responses(acc, edge)

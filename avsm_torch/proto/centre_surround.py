@@ -1,7 +1,9 @@
 """Centre-surround bank: DoG for non-orientation sub-channels, even Gabors for orientation ones.
 
-ALGORITHM.md §3 and §4.3. One correlation per kernel family and level serves every sub-channel:
-maps are folded into the batch dimension and all kernels of a family are output channels.
+ALGORITHM.md §3 and §4.3. The module holds the kernels and assembles the signed CS responses
+S^l of the sub-channels; the correlations themselves run in
+:class:`~avsm_torch.proto.level_bank.LevelFilterBank`, together with the edge kernels, because
+they all read the same replicate-padded maps.
 """
 from __future__ import annotations
 
@@ -9,7 +11,6 @@ import math
 from typing import List, Sequence
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 
 from ..ops.kernels import dog_kernel, gabor_kernel, pad_kernels
@@ -28,7 +29,7 @@ class CentreSurround(nn.Module):
         ori_lambda, ori_sigma_factor, ori_gamma, nstds: orientation Gabor parameters (§4.3).
 
     Shape:
-        - Input: (B, U, H, W) maps of one level.
+        - dog: (B, U, H, W) DoG correlations of the level's maps; ori: (B, n_orient, H, W).
         - Output: (B, len(dog_maps) + n_orient, H, W): DoG sub-channels first, then orientations.
     """
 
@@ -67,15 +68,20 @@ class CentreSurround(nn.Module):
         """The DoG kernel, then the orientation Gabors (zero-padded to a common size)."""
         return [self.dog[0, 0]] + [self.ori[i, 0] for i in range(self.ori.shape[0])]
 
-    def forward(self, p: Tensor) -> Tensor:
-        b, h, w = p.shape[0], p.shape[2], p.shape[3]
+    def forward(self, dog: Tensor, ori: Tensor) -> Tensor:
+        """S^l of one level from the level bank's correlations (:class:`~.level_bank.LevelFilterBank`).
+
+        Args:
+            dog: (B, U, H, W) the DoG correlation of every input map.
+            ori: (B, n_orient, H, W) the orientation Gabors on the orientation map (any
+                size-0 channel axis when there is no orientation channel).
+
+        Returns:
+            (B, len(dog_maps) + n_orient, H, W): DoG sub-channels first, then orientations.
+        """
         parts: List[Tensor] = []
         if self.n_dog > 0:
-            x = p.index_select(1, self.dog_index).reshape(b * self.n_dog, 1, h, w)
-            x = F.pad(x, [self.dog_pad, self.dog_pad, self.dog_pad, self.dog_pad], mode="replicate")
-            parts.append(F.conv2d(x, self.dog.to(p.dtype)).reshape(b, self.n_dog, h, w))
+            parts.append(dog.index_select(1, self.dog_index))
         if self.n_ori > 0:
-            x = p[:, self.ori_map : self.ori_map + 1]
-            x = F.pad(x, [self.ori_pad_w, self.ori_pad_w, self.ori_pad_h, self.ori_pad_h], mode="replicate")
-            parts.append(F.conv2d(x, self.ori.to(p.dtype)))
+            parts.append(ori)
         return torch.cat(parts, dim=1)

@@ -174,23 +174,32 @@ class ProtoObjectCore(nn.Module):
         maps = maps - maps.amin(dim=(-2, -1), keepdim=True)
         with torch.autograd.profiler.record_function("avsm.pyramid"):
             pyr = self.pyramid(maps)
+        # Level by level, each intermediate is dropped as soon as the next stage has used it, so
+        # that the peak memory is about the cross-scale side table plus one level's work.
+        released = torch.empty(0, dtype=maps.dtype, device=maps.device)  # takes a freed slot's place
         light: List[Tensor] = []
         dark: List[Tensor] = []
         edges: List[Tensor] = []
-        for p in pyr:
+        for i in range(len(pyr)):
             with torch.autograd.profiler.record_function("avsm.cs_and_edges"):
-                s, c = self.level_bank(p)
+                s, c = self.level_bank(pyr[i])
+            pyr[i] = released
             with torch.autograd.profiler.record_function("avsm.cs_normalization"):
                 lt, dk = cs_normalize(s, self.norm_m)
             light.append(lt)
             dark.append(dk)
-            edges.append(c.index_select(1, self.sub_source))
+            edges.append(c)  # per input map; sub-channels share their map's edges
         with torch.autograd.profiler.record_function("avsm.border_ownership"):
-            bps, bms = self.bo(light, dark, edges)
+            side = self.bo.side_table(light, dark)
+        light.clear()
+        dark.clear()
         per_level: List[Tensor] = []
-        for k in range(len(bps)):
+        for k in range(len(edges)):
+            with torch.autograd.profiler.record_function("avsm.border_ownership"):
+                bp, bm = self.bo(side, k, edges[k].index_select(1, self.sub_source))
+            edges[k] = released
             with torch.autograd.profiler.record_function("avsm.grouping"):
-                g = self.grouping(bps[k], bms[k])
+                g = self.grouping(bp, bm)
             with torch.autograd.profiler.record_function("avsm.normalization"):
                 g = itti_normalize(g, self.norm_m)
                 b, h, w = g.shape[0], g.shape[2], g.shape[3]

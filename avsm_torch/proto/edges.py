@@ -1,51 +1,36 @@
-"""Complex-cell edge bank: energy of even/odd Gabor pairs per orientation (ALGORITHM.md §4.2)."""
+"""Complex-cell edge bank: energy of even/odd Gabor pairs per orientation (ALGORITHM.md §4.2).
+
+The module holds the even/odd Gabor kernels and turns their correlations into energies; the
+correlations run in :class:`~avsm_torch.proto.level_bank.LevelFilterBank`, together with the
+centre-surround kernels, because they all read the same replicate-padded maps.
+"""
 from __future__ import annotations
 
 import math
-from typing import Dict, List, Sequence, Tuple
+from typing import List, Sequence
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 
-from ..ops.kernels import gabor_kernel
+from ..ops.kernels import gabor_kernel, pad_kernels
 
 __all__ = ["EdgeEnergy"]
-
-
-class _SameShapeGabors(nn.Module):
-    """Even/odd Gabors of one kernel shape: (N, 1, H, W) -> energies (N, n, H, W)."""
-
-    def __init__(self, even: List[np.ndarray], odd: List[np.ndarray]) -> None:
-        super().__init__()
-        bank = torch.from_numpy(np.stack(even + odd))[:, None].clone()
-        self.register_buffer("weight", bank, persistent=False)
-        self.n = len(even)
-        self.pad_h = int(bank.shape[2]) // 2
-        self.pad_w = int(bank.shape[3]) // 2
-
-    def forward(self, x: Tensor) -> Tensor:
-        x = F.pad(x, [self.pad_w, self.pad_w, self.pad_h, self.pad_h], mode="replicate")
-        r = F.conv2d(x, self.weight.to(x.dtype))
-        e = r[:, : self.n]
-        o = r[:, self.n :]
-        return torch.hypot(e, o)
 
 
 class EdgeEnergy(nn.Module):
     """C_o = sqrt(E_o² + O_o²) with E/O the even/odd Gabor correlations (replicate padding).
 
-    Kernels of the same shape (11×19 for 0°, 19×11 for 90°, 15×15 for 45° and 135°) share one
-    correlation, with every input map folded into the batch and the kernels as output channels,
-    so one call per shape serves every sub-channel of a level.
+    Kernel shapes differ per orientation (11×19 for 0°, 19×11 for 90°, 15×15 for 45° and 135°);
+    the ``weight`` buffer holds them zero-padded to a common size, centred (which changes no
+    correlation), even θ_0..θ_{n-1} first, then odd.
 
     Args:
         orientations_deg: edge orientations θ_o in order (0, 45, 90, 135).
         wavelength, sigma_factor, gamma, nstds: Gabor parameters (λ 4, σ = 0.56 λ, γ 0.5, 2).
 
     Shape:
-        - Input: (B, U, H, W)
+        - Input: (B, U, 2·n_orient, H, W) even then odd correlations of U maps.
         - Output: (B, U, n_orient, H, W)
     """
 
@@ -59,38 +44,24 @@ class EdgeEnergy(nn.Module):
     ) -> None:
         super().__init__()
         sigma = sigma_factor * wavelength
-        groups: Dict[Tuple[int, int], List[int]] = {}
-        kernels = []
-        for o, t in enumerate(orientations_deg):
-            even = gabor_kernel(math.radians(t), wavelength, sigma, gamma, "even", nstds)
-            odd = gabor_kernel(math.radians(t), wavelength, sigma, gamma, "odd", nstds)
-            kernels.append((even, odd))
-            groups.setdefault(even.shape, []).append(o)
-        self.n_orient = len(kernels)
-        members = list(groups.values())
-        self.banks = nn.ModuleList(
-            [_SameShapeGabors([kernels[o][0] for o in m], [kernels[o][1] for o in m]) for m in members]
-        )
-        self.members: List[List[int]] = [list(m) for m in members]
-        order = [o for m in members for o in m]
-        self.register_buffer("order", torch.tensor([order.index(o) for o in range(self.n_orient)]), persistent=False)
+        even = [gabor_kernel(math.radians(t), wavelength, sigma, gamma, "even", nstds) for t in orientations_deg]
+        odd = [gabor_kernel(math.radians(t), wavelength, sigma, gamma, "odd", nstds) for t in orientations_deg]
+        self.shapes = [[int(k.shape[0]), int(k.shape[1])] for k in even]
+        bank = pad_kernels(even + odd)
+        self.register_buffer("weight", torch.from_numpy(np.ascontiguousarray(bank))[:, None].clone(), persistent=False)
+        self.n_orient = len(even)
 
     @torch.jit.unused
     def kernel_list(self) -> List[Tensor]:
-        """The 2·n_orient kernels in output order: even θ_0..θ_{n-1}, then odd θ_0..θ_{n-1}."""
-        even: Dict[int, Tensor] = {}
-        odd: Dict[int, Tensor] = {}
-        for bank, m in zip(self.banks, self.members):
-            for j, o in enumerate(m):
-                even[o] = bank.weight[j, 0]
-                odd[o] = bank.weight[len(m) + j, 0]
-        return [even[o] for o in range(self.n_orient)] + [odd[o] for o in range(self.n_orient)]
+        """The 2·n_orient kernels at their own sizes: even θ_0..θ_{n-1}, then odd θ_0..θ_{n-1}."""
+        kh, kw = int(self.weight.shape[2]), int(self.weight.shape[3])
+        out: List[Tensor] = []
+        for i in range(2 * self.n_orient):
+            h, w = self.shapes[i % self.n_orient]
+            r0, c0 = (kh - h) // 2, (kw - w) // 2
+            out.append(self.weight[i, 0, r0 : r0 + h, c0 : c0 + w])
+        return out
 
-    def forward(self, p: Tensor) -> Tensor:
-        b, u, h, w = p.shape[0], p.shape[1], p.shape[2], p.shape[3]
-        x = p.reshape(b * u, 1, h, w)
-        parts: List[Tensor] = []
-        for bank in self.banks:
-            parts.append(bank(x))
-        c = torch.cat(parts, 1).index_select(1, self.order)
-        return c.reshape(b, u, self.n_orient, h, w)
+    def forward(self, r: Tensor) -> Tensor:
+        n = self.n_orient
+        return torch.hypot(r[:, :, :n], r[:, :, n : 2 * n])

@@ -20,6 +20,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from ..ops.conv import correlate2d
 from ..ops.kernels import border_ownership_kernels
 from ..ops.spectral import SpectralCorrelator
 
@@ -81,12 +82,19 @@ class Grouping(nn.Module):
         correlation of every plane with all 2n kernels restricted to the matching pairs, at a
         fraction of the cost (1.5-7x less here, in float32 and float64).
         """
-        y = F.conv2d(x, self.weight.to(x.dtype), groups=x.shape[1])
+        y = correlate2d(x, self.weight, groups=x.shape[1])
         return torch.relu(y).sum(dim=1)
 
-    def _terms(self, bp: Tensor, bm: Tensor, pos: Tensor, neg: Tensor, c: Tensor, pad: List[int]) -> Tensor:
-        """Rectified sum of the terms on (a part of) the level: pad_rep(E) − pad_const(I, c), correlated."""
+    def _terms(self, bp: Tensor, bm: Tensor, idx: Tensor, dw: Tensor, c: Tensor, pad: List[int]) -> Tensor:
+        """Rectified sum of the terms on (a part of) the level: pad_rep(E) − pad_const(I, c), correlated.
+
+        ``idx`` (B, S, 1, h, w) is the winning orientation and ``dw`` its δ; the excitatory and
+        inhibitory planes are the winner's B± where δ > 0 (G⁺ terms) or δ < 0 (G⁻ terms), else 0.
+        """
         b, s, n, h, w = bp.shape[0], bp.shape[1], bp.shape[2], bp.shape[3], bp.shape[4]
+        won = (idx == torch.arange(n, dtype=idx.dtype, device=idx.device).view(1, 1, n, 1, 1)).to(bp.dtype)
+        pos = won * (dw > 0).to(bp.dtype)
+        neg = won * (dw < 0).to(bp.dtype)
         # pos, neg: 0/1 masks in the maps' dtype (B± >= 0, so the product is the masked map)
         exc = torch.cat([bp * pos, bm * neg], 2).reshape(b * s, 2 * n, h, w)
         inh = torch.cat([bm * pos, bp * neg], 2).reshape(b * s, 2 * n, h, w)
@@ -95,21 +103,19 @@ class Grouping(nn.Module):
         border = F.pad(torch.zeros(1, 1, h, w, dtype=bp.dtype, device=bp.device), pad, value=1.0)
         return self._exact(F.pad(exc, pad, mode="replicate") - (F.pad(inh, pad) + c * border))
 
-    def _fast(self, bp: Tensor, bm: Tensor, delta: Tensor, pos: Tensor, neg: Tensor, c: Tensor) -> Tensor:
+    def _fast(self, bp: Tensor, bm: Tensor, idx: Tensor, dw: Tensor, c: Tensor) -> Tensor:
         b, s, n, h, w = bp.shape[0], bp.shape[1], bp.shape[2], bp.shape[3], bp.shape[4]
         p = self.pad
         q = 2 * p
-        if torch.is_grad_enabled() and delta.requires_grad:
-            planes = torch.cat([delta * pos, -(delta * neg)], 2)
-        else:  # the same values, written in place
-            planes = torch.empty(b, s, 2 * n, h, w, dtype=bp.dtype, device=bp.device)
-            torch.mul(delta, pos, out=planes[:, :, :n])  # δ where pos, else 0
-            torch.mul(delta, neg, out=planes[:, :, n:]).neg_()  # −δ where neg, else 0
+        # Interior planes: δ on the winner's G⁺ plane where δ > 0, −δ on its G⁻ plane where δ < 0.
+        planes = torch.zeros(b, s, 2 * n, h, w, dtype=bp.dtype, device=bp.device)
+        planes = planes.scatter(2, torch.cat([idx, idx + n], 2), torch.cat([torch.relu(dw), torch.relu(-dw)], 2))
         g = torch.relu(self.spectral.same(planes.reshape(b * s, 2 * n, h, w)))
-        top = self._terms(bp[..., :q, :], bm[..., :q, :], pos[..., :q, :], neg[..., :q, :], c, [p, p, p, 0])
-        bottom = self._terms(bp[..., h - q :, :], bm[..., h - q :, :], pos[..., h - q :, :], neg[..., h - q :, :], c, [p, p, 0, p])
-        left = self._terms(bp[..., :q], bm[..., :q], pos[..., :q], neg[..., :q], c, [p, 0, p, p])
-        right = self._terms(bp[..., w - q :], bm[..., w - q :], pos[..., w - q :], neg[..., w - q :], c, [0, p, p, p])
+        del planes
+        top = self._terms(bp[..., :q, :], bm[..., :q, :], idx[..., :q, :], dw[..., :q, :], c, [p, p, p, 0])
+        bottom = self._terms(bp[..., h - q :, :], bm[..., h - q :, :], idx[..., h - q :, :], dw[..., h - q :, :], c, [p, p, 0, p])
+        left = self._terms(bp[..., :q], bm[..., :q], idx[..., :q], dw[..., :q], c, [p, 0, p, p])
+        right = self._terms(bp[..., w - q :], bm[..., w - q :], idx[..., w - q :], dw[..., w - q :], c, [0, p, p, p])
         if g.requires_grad:
             g = g.clone()  # relu's backward needs its own output intact
         g[:, :p, :] = top
@@ -122,28 +128,29 @@ class Grouping(nn.Module):
         b, s, n, h, w = bp.shape[0], bp.shape[1], bp.shape[2], bp.shape[3], bp.shape[4]
         delta = bp - bm
         # Winner-take-all over orientations by running comparisons (strict '>': ties keep the
-        # lowest orientation index); cheaper than argmax over a short middle axis.
+        # lowest orientation index); far cheaper than argmax over a short middle axis.
         mag = delta.abs()
         best = mag[:, :, 0]
-        winner = torch.zeros(b, s, h, w, dtype=torch.uint8, device=bp.device)
+        idx = torch.zeros(b, s, h, w, dtype=torch.long, device=bp.device)
         for o in range(1, n):
             m_o = mag[:, :, o]
-            better = m_o > best
+            idx.masked_fill_(m_o > best, o)
             best = torch.maximum(best, m_o)
-            winner.masked_fill_(better, o)
-        # 0/1 masks of the winning orientation with positive / negative δ, in the maps' dtype
-        # (arithmetic on floats is cheaper here than boolean logic and mixed-type products)
-        won = (winner.unsqueeze(2) == torch.arange(n, dtype=torch.uint8, device=bp.device).view(1, 1, n, 1, 1)).to(bp.dtype)
-        sgn = torch.sign(delta)
-        pos = won * torch.relu(sgn)
-        neg = won * torch.relu(sgn.neg_())
-        # Constant padding value of each inhibitory map: its maximum over the whole level.
-        cp = (bm * pos).amax(dim=(-2, -1), keepdim=True)
-        cn = (bp * neg).amax(dim=(-2, -1), keepdim=True)
-        c = (self.w_b * torch.cat([cp, cn], 2)).reshape(b * s, 2 * n, 1, 1)
+        del mag, best
+        idx = idx.unsqueeze(2)
+        dw = delta.gather(2, idx)
+        del delta
+        # Constant padding value of each inhibitory map: its maximum over the whole level, i.e.
+        # per (orientation, sign) the maximum of the winner's B∓ where it wins with that sign
+        # (0 where it never does; B± >= 0). One scatter-max over the pixels.
+        sel = torch.where(dw > 0, idx, idx + n).reshape(b * s, h * w)
+        val = torch.where(dw > 0, bm.gather(2, idx), torch.where(dw < 0, bp.gather(2, idx), torch.zeros_like(dw)))
+        c = torch.zeros(b * s, 2 * n, dtype=bp.dtype, device=bp.device)
+        c = c.scatter_reduce(1, sel, val.reshape(b * s, h * w), reduce="amax", include_self=True)
+        c = (self.w_b * c).reshape(b * s, 2 * n, 1, 1)
         if self._use_fft(bp, h, w):
-            g = self._fast(bp, bm, delta, pos, neg, c)
+            g = self._fast(bp, bm, idx, dw, c)
         else:
             p = self.pad
-            g = self._terms(bp, bm, pos, neg, c, [p, p, p, p])
+            g = self._terms(bp, bm, idx, dw, c, [p, p, p, p])
         return g.reshape(b, s, h, w)
