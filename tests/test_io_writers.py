@@ -9,6 +9,7 @@ import torch
 
 import avsm_torch.io.writers as writers_mod
 from avsm_torch.io import (
+    JsonLinesWriter,
     MapStackWriter,
     VideoReader,
     VideoWriter,
@@ -214,3 +215,33 @@ def test_map_stack_bad_input(tmp_path):
     assert np.load(tmp_path / "m.npy").shape == (1, 4, 5)  # rejected frames were not written
     with pytest.raises(ValueError, match="size"):
         MapStackWriter(tmp_path / "x.npy", (0, 5))
+
+
+# -- JSON lines ---------------------------------------------------------------------------------
+
+
+def test_json_lines_round_trip(tmp_path):
+    with JsonLinesWriter(tmp_path / "p.jsonl") as w:
+        w.write({"frame": 0, "boxes": [[1.5, 2, 3, 4]]})
+        w.write({"frame": 1, "boxes": []})
+        assert not (tmp_path / "p.jsonl").exists()  # not before the commit
+    lines = (tmp_path / "p.jsonl").read_text().splitlines()
+    assert lines == ['{"frame":0,"boxes":[[1.5,2,3,4]]}', '{"frame":1,"boxes":[]}'] and w.lines_written == 2
+    assert leftovers(tmp_path) == []
+
+
+def test_json_lines_failure_leaves_no_file(tmp_path):
+    with pytest.raises(Boom):
+        with JsonLinesWriter(tmp_path / "p.jsonl") as w:
+            w.write({"frame": 0})
+            raise Boom()
+    assert not (tmp_path / "p.jsonl").exists() and leftovers(tmp_path) == []
+    w = JsonLinesWriter(tmp_path / "q.jsonl")
+    with pytest.raises(ValueError):
+        w.write({"score": float("nan")})
+    w.abort()
+    with pytest.raises(RuntimeError, match="aborted"):
+        w.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        w.write({})
+    assert not (tmp_path / "q.jsonl").exists() and leftovers(tmp_path) == []

@@ -19,12 +19,14 @@ import numpy as np
 
 __all__ = [
     "temporary_path",
+    "check_rgb",
     "atomic_write_bytes",
     "save_npy_atomic",
     "save_json_atomic",
     "save_image_atomic",
     "VideoWriter",
     "MapStackWriter",
+    "JsonLinesWriter",
 ]
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -103,7 +105,8 @@ def save_json_atomic(path: PathLike, obj: Any, indent: Optional[int] = 2) -> Pat
     return atomic_write_bytes(path, (text + "\n").encode("utf-8"))
 
 
-def _check_rgb(frame: Any, name: str = "frame") -> np.ndarray:
+def check_rgb(frame: Any, name: str = "frame") -> np.ndarray:
+    """``frame`` if it is an (H, W, 3) uint8 numpy array; else a TypeError/ValueError naming ``name``."""
     if not isinstance(frame, np.ndarray):
         raise TypeError(f"{name}: expected an (H, W, 3) uint8 numpy array, got {type(frame).__name__}")
     if frame.ndim != 3 or frame.shape[2] != 3:
@@ -115,7 +118,7 @@ def _check_rgb(frame: Any, name: str = "frame") -> np.ndarray:
 
 def save_image_atomic(path: PathLike, image: np.ndarray) -> Path:
     """Save an (H, W, 3) uint8 RGB image (format from the suffix, e.g. ``.png``) atomically."""
-    img = _check_rgb(image, "image")
+    img = check_rgb(image, "image")
     final = _dest(path)
     ok, buf = cv2.imencode(final.suffix or ".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
     if not ok:
@@ -155,6 +158,64 @@ class _AtomicStream:
                 self.abort()
         except Exception:
             pass
+
+
+class _AtomicFile(_AtomicStream):
+    """A streamed output written through one open temporary file, renamed onto ``path`` at close.
+
+    Subclasses open ``self._f`` on ``self._tmp`` and may finish the file in :meth:`_finish`
+    (e.g. rewrite a header) before it is fsynced and renamed.
+    """
+
+    path: Path
+    _tmp: Path
+    _f: Optional[Any]
+
+    def _open(self, path: PathLike, mode: str, **kwargs: Any) -> None:
+        self.path = _dest(path)
+        self._tmp = temporary_path(self.path)
+        self._f = open(self._tmp, mode, **kwargs)
+
+    def _finish(self, f: Any) -> None:
+        """Complete the file before it is committed (default: nothing)."""
+
+    def _writable(self) -> Any:
+        if self._f is None:
+            raise RuntimeError(f"{type(self).__name__} for '{self.path}' is closed")
+        return self._f
+
+    @property
+    def closed(self) -> bool:
+        return self._f is None
+
+    def close(self) -> Path:
+        """Finish the file, fsync it and rename it to ``path``; returns ``path``."""
+        if self._f is None:
+            if self.path.exists():
+                return self.path
+            raise RuntimeError(f"{type(self).__name__} for '{self.path}' was aborted")
+        f, self._f = self._f, None
+        try:
+            self._finish(f)
+            f.flush()
+            os.fsync(f.fileno())
+            f.close()
+            os.replace(self._tmp, self.path)
+        except BaseException:
+            f.close()
+            _discard(self._tmp)
+            raise
+        return self.path
+
+    def abort(self) -> None:
+        """Stop without producing ``path`` (removes the temporary file)."""
+        if self._f is not None:
+            self._f.close()
+            self._f = None
+        _discard(self._tmp)
+
+    def _is_open(self) -> bool:
+        return getattr(self, "_f", None) is not None
 
 
 class VideoWriter(_AtomicStream):
@@ -212,7 +273,7 @@ class VideoWriter(_AtomicStream):
         """Append one (H, W, 3) uint8 RGB frame of the writer's size."""
         if self._writer is None:
             raise RuntimeError(f"VideoWriter for '{self.path}' is closed")
-        _check_rgb(frame)
+        check_rgb(frame)
         if frame.shape[:2] != self.size:
             raise ValueError(f"frame: expected size (H, W) = {self.size}, got {frame.shape[:2]}")
         self._writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
@@ -280,7 +341,7 @@ def _npy_header(t: int, h: int, w: int, total: Optional[int] = None) -> bytes:
     return _NPY_MAGIC + len(body).to_bytes(2, "little") + body
 
 
-class MapStackWriter(_AtomicStream):
+class MapStackWriter(_AtomicFile):
     """Stream per-frame float32 maps into one NPY file of shape (T, h, w), in constant memory.
 
     The NPY header is written first with room reserved for T and rewritten with the true
@@ -297,29 +358,23 @@ class MapStackWriter(_AtomicStream):
     """
 
     def __init__(self, path: PathLike, size: Tuple[int, int]) -> None:
-        self.path = _dest(path)
+        _dest(path)  # the path's error comes before the size's
         if len(size) != 2 or any(isinstance(s, bool) or int(s) != s or int(s) < 1 for s in size):
             raise ValueError(f"size: expected (h, w) with positive integers, got {tuple(size)}")
         self.size = (int(size[0]), int(size[1]))
         self.frames_written = 0
-        self._tmp = temporary_path(self.path)
         header = _npy_header(0, *self.size)
         self._header_len = len(header)
-        self._f: Optional[Any] = open(self._tmp, "wb")
+        self._open(path, "wb")
         try:
-            self._f.write(header)
+            self._writable().write(header)
         except BaseException:
             self.abort()
             raise
 
-    @property
-    def closed(self) -> bool:
-        return self._f is None
-
     def write(self, m: Any) -> None:
         """Append one map."""
-        if self._f is None:
-            raise RuntimeError(f"MapStackWriter for '{self.path}' is closed")
+        f = self._writable()
         if hasattr(m, "detach") and hasattr(m, "cpu"):
             m = m.detach().cpu().numpy()
         if not isinstance(m, np.ndarray):
@@ -331,36 +386,35 @@ class MapStackWriter(_AtomicStream):
             raise ValueError(f"m: expected a map of shape (h, w) = {self.size}, got {m.shape}")
         if not np.isfinite(arr).all():
             raise ValueError(f"m: frame {self.frames_written} holds NaN or infinite values")
-        self._f.write(np.ascontiguousarray(arr, dtype="<f4").tobytes())
+        f.write(np.ascontiguousarray(arr, dtype="<f4").tobytes())
         self.frames_written += 1
 
-    def close(self) -> Path:
-        """Write the final header, fsync and rename to ``path``; returns ``path``."""
-        if self._f is None:
-            if self.path.exists():
-                return self.path
-            raise RuntimeError(f"MapStackWriter for '{self.path}' was aborted")
-        f, self._f = self._f, None
-        try:
-            f.seek(0)
-            f.write(_npy_header(self.frames_written, *self.size, total=self._header_len))
-            f.flush()
-            os.fsync(f.fileno())
-            f.close()
-            os.replace(self._tmp, self.path)
-        except BaseException:
-            f.close()
-            _discard(self._tmp)
-            raise
-        return self.path
+    def _finish(self, f: Any) -> None:
+        """The final header with the true frame count."""
+        f.seek(0)
+        f.write(_npy_header(self.frames_written, *self.size, total=self._header_len))
 
-    def abort(self) -> None:
-        """Stop without producing ``path`` (removes the temporary file)."""
-        if self._f is not None:
-            self._f.close()
-            self._f = None
-        _discard(self._tmp)
 
-    def _is_open(self) -> bool:
-        return getattr(self, "_f", None) is not None
+class JsonLinesWriter(_AtomicFile):
+    """Stream JSON objects into a JSON-lines file (one compact object per line), atomically.
 
+    Lines go to a temporary file beside ``path``; :meth:`close` fsyncs it and renames it to
+    ``path`` (an exception inside a ``with`` block aborts instead). NaN and infinity are refused.
+
+    Args:
+        path: the output file (e.g. ``proposals.jsonl``).
+
+    Example:
+        >>> with JsonLinesWriter("boxes.jsonl") as w:  # doctest: +SKIP
+        ...     w.write({"frame": 0, "boxes": []})
+    """
+
+    def __init__(self, path: PathLike) -> None:
+        self.lines_written = 0
+        self._open(path, "w", encoding="utf-8")
+
+    def write(self, obj: Any) -> None:
+        """Append one JSON-serialisable object as a line."""
+        f = self._writable()
+        f.write(json.dumps(obj, allow_nan=False, separators=(",", ":")) + "\n")
+        self.lines_written += 1
