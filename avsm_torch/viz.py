@@ -30,7 +30,7 @@ from typing import Any, Collection, Dict, List, Mapping, Optional, Sequence, Tup
 import cv2
 import numpy as np
 
-from .io.writers import atomic_write_bytes
+from .io.writers import atomic_write_bytes, check_rgb
 
 __all__ = [
     "CONTOUR_COLOR",
@@ -71,16 +71,6 @@ def _as_map(m: Any, name: str = "m") -> np.ndarray:
     if not np.isfinite(m).all():
         raise ValueError(f"{name}: the map holds NaN or infinite values")
     return m
-
-
-def _check_image(image: Any, name: str = "image") -> np.ndarray:
-    if not isinstance(image, np.ndarray):
-        raise TypeError(f"{name}: expected an (H, W, 3) uint8 numpy array, got {type(image).__name__}")
-    if image.ndim != 3 or image.shape[2] != 3:
-        raise ValueError(f"{name}: expected shape (H, W, 3), got {image.shape}")
-    if image.dtype != np.uint8:
-        raise TypeError(f"{name}: expected dtype uint8, got {image.dtype}")
-    return image
 
 
 def _check_size(size: Any, name: str = "size") -> Tuple[int, int]:
@@ -242,7 +232,7 @@ def draw_contours(
     wider on each side (OpenCV's thick or anti-aliased polylines cost 10-100x more on the
     long contours of a noisy map). ``thickness`` defaults to ``max(2, min(H, W) // 128)``.
     """
-    img = _check_image(image).copy()
+    img = check_rgb(image, "image").copy()
     t = max(2, min(img.shape[:2]) // 128) if thickness is None else int(thickness)
     if t < 1:
         raise ValueError(f"thickness: expected >= 1, got {thickness}")
@@ -287,7 +277,7 @@ def overlay(
     Returns:
         (H, W, 3) uint8 RGB.
     """
-    img = _check_image(image)
+    img = check_rgb(image, "image")
     if not (isinstance(alpha, (int, float)) and 0.0 <= float(alpha) <= 1.0):
         raise ValueError(f"alpha: expected a weight in [0, 1], got {alpha!r}")
     a = _as_map(m)
@@ -342,7 +332,7 @@ def panel(
     Returns:
         (rows · tile_h, cols · tile_w, 3) uint8 RGB with ``cols = min(ncols, 1 + len(maps))``.
     """
-    img = _check_image(frame, "frame")
+    img = check_rgb(frame, "frame")
     if not isinstance(maps, Mapping):
         raise TypeError(f"maps: expected a mapping name -> map, got {type(maps).__name__}")
     if isinstance(ncols, bool) or not isinstance(ncols, int) or ncols < 1:
@@ -392,6 +382,32 @@ def threshold_crossings(values: Sequence[float], threshold: float = 0.75) -> Tup
     return np.flatnonzero(above & ~prev), np.flatnonzero(~above & prev)
 
 
+def _peak_series(peaks: Mapping[str, Sequence[float]], name: str) -> Dict[str, np.ndarray]:
+    """name → finite float64 series of at least one value (checked)."""
+    if not isinstance(peaks, Mapping) or len(peaks) == 0:
+        raise ValueError(f"{name}: expected a non-empty mapping name -> sequence of per-frame peaks")
+    series: Dict[str, np.ndarray] = {}
+    for key, vals in peaks.items():
+        v = np.asarray(vals, dtype=np.float64).reshape(-1)
+        if v.size == 0:
+            raise ValueError(f"{name}[{key!r}]: expected at least one value")
+        if not np.isfinite(v).all():
+            raise ValueError(f"{name}[{key!r}]: holds NaN or infinite values")
+        series[str(key)] = v
+    return series
+
+
+def _plot_crossings(ax: Any, series: Mapping[str, np.ndarray], rate: float, start: float, threshold: float) -> None:
+    """Each series over time with ▲/▽ at its threshold crossings, and the dashed threshold line."""
+    for name, v in series.items():
+        t = start + np.arange(v.size) / rate
+        (line,) = ax.plot(t, v, lw=1.4, label=name)
+        up, down = threshold_crossings(v, threshold)
+        ax.plot(t[up], v[up], "^", color=line.get_color(), ms=7)
+        ax.plot(t[down], v[down], "v", mfc="none", color=line.get_color(), ms=7)
+    ax.axhline(threshold, color="0.3", ls="--", lw=1.0, label=f"threshold {threshold:g}")
+
+
 def timeline_plot(
     path: PathLike,
     peaks: Mapping[str, Sequence[float]],
@@ -399,12 +415,15 @@ def timeline_plot(
     threshold: float = 0.75,
     start: float = 0.0,
     title: Optional[str] = None,
+    channels: Optional[Mapping[str, Sequence[float]]] = None,
 ) -> Path:
     """Plot each map's peak salience over time and save it atomically as a PNG.
 
     Frame k is drawn at ``start + k / rate`` seconds. A dashed line marks ``threshold``;
     filled triangles (▲) mark the frames where a series rises above it, hollow ones (▽) where
-    it falls back (:func:`threshold_crossings`).
+    it falls back (:func:`threshold_crossings`). With ``channels`` a second panel below shows
+    each channel's per-frame peak conspicuity divided by its maximum over the clip (the
+    ``timeline.png`` of ``avsm run``).
 
     Args:
         path: the output ``.png``.
@@ -413,6 +432,7 @@ def timeline_plot(
         threshold: the salience threshold (default 0.75).
         start: time of frame 0 in seconds.
         title: optional figure title.
+        channels: optional channel name → per-frame peak conspicuity (raw scale).
 
     Returns:
         The path written.
@@ -420,35 +440,43 @@ def timeline_plot(
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    if not isinstance(peaks, Mapping) or len(peaks) == 0:
-        raise ValueError("peaks: expected a non-empty mapping name -> sequence of per-frame peaks")
+    series = _peak_series(peaks, "peaks")
     if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not (math.isfinite(rate) and rate > 0):
         raise ValueError(f"rate: expected a positive number of frames per second, got {rate!r}")
-    series: Dict[str, np.ndarray] = {}
-    for name, vals in peaks.items():
-        v = np.asarray(vals, dtype=np.float64).reshape(-1)
-        if v.size == 0:
-            raise ValueError(f"peaks[{name!r}]: expected at least one value")
-        if not np.isfinite(v).all():
-            raise ValueError(f"peaks[{name!r}]: holds NaN or infinite values")
-        series[str(name)] = v
+    chans = None if channels is None else _peak_series(channels, "channels")
 
-    fig = Figure(figsize=(10, 4), dpi=100)
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
-    for name, v in series.items():
-        t = start + np.arange(v.size) / rate
-        (line,) = ax.plot(t, v, lw=1.4, label=name)
-        up, down = threshold_crossings(v, threshold)
-        ax.plot(t[up], v[up], "^", color=line.get_color(), ms=7)
-        ax.plot(t[down], v[down], "v", mfc="none", color=line.get_color(), ms=7)
-    ax.axhline(threshold, color="0.3", ls="--", lw=1.0, label=f"threshold {threshold:g}")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("peak salience")
-    if title:
-        ax.set_title(title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8, ncol=min(4, len(series) + 1))
+    if chans is None:
+        fig = Figure(figsize=(10, 4), dpi=100)
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot(1, 1, 1)
+        _plot_crossings(ax, series, rate, start, threshold)
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("peak salience")
+        if title:
+            ax.set_title(title)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8, ncol=min(4, len(series) + 1))
+    else:
+        fig = Figure(figsize=(12, 6), dpi=100)
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot(2, 1, 1)
+        low = fig.add_subplot(2, 1, 2, sharex=ax)
+        _plot_crossings(ax, series, rate, start, threshold)
+        ax.set_ylabel("peak of the map")
+        ax.set_ylim(-0.03, 1.05)
+        if title:
+            ax.set_title(title)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
+        for name, v in chans.items():
+            peak = float(v.max())
+            t = start + np.arange(v.size) / rate
+            low.plot(t, v / peak if peak > 0 else v, lw=1.2, label=f"{name} (max {peak:.3g})")
+        low.set_xlabel("time (s)")
+        low.set_ylabel("channel peak / clip max")
+        low.set_ylim(-0.03, 1.05)
+        low.grid(True, alpha=0.3)
+        low.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
