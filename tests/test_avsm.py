@@ -16,7 +16,7 @@ import torch
 import avsm_torch
 from avsm_torch.audio import pixel_to_direction, real_sh
 from avsm_torch.models.avsm import AVSMNet
-from avsm_torch.models.stream import AVSMStream
+from avsm_torch.models.stream import AVSMStream, BatchedAVSMStream
 from avsm_torch.proto.pyramid import pyramid_sizes
 
 torch.set_num_threads(2)
@@ -257,6 +257,26 @@ def test_stream_matches_batch_calls(model):
     only = zero.flush()
     assert float(only.conspicuity["motion"].abs().max()) == 0.0
 
+
+
+def test_batched_stream_equals_one_frame_stream(model):
+    """N frames per model call give AVSMStream's outputs, every field split by name; a change of the
+    audio's shape (hops of a non-integer fs/rate) starts a new call."""
+    frames = [_frame(A_POS[1] + SHIFT * i) for i in range(4)]
+    waves = [_plane_wave(*B_POS)] * 2 + [_plane_wave(*B_POS)[..., :-1]] * 2
+    one = AVSMStream(model)
+    ref = [one.push(f, audio=a) for f, a in zip(frames, waves)][1:] + [one.flush()]
+    stream = BatchedAVSMStream(model, batch=3)
+    outs = [o for f, a in zip(frames, waves) for o in stream.push(f, audio=a)] + stream.flush()
+    assert len(outs) == len(ref) == 4 and type(outs[0]) is type(ref[0])
+    for a, b in zip(outs, ref):
+        for name, va in a._asdict().items():
+            vb = getattr(b, name)
+            pairs = zip(va.values(), vb.values()) if isinstance(va, dict) else zip(va, vb) if isinstance(va, list) else [(va, vb)]
+            for x, y in pairs:
+                assert x.shape == y.shape and torch.allclose(x, y, atol=1e-5), name
+    with pytest.raises(ValueError, match="batch"):
+        BatchedAVSMStream(model, batch=0)
 
 def test_torchscript_equals_eager():
     m = AVSMNet(frame_size=(H, W))
