@@ -40,7 +40,7 @@ import torch
 
 from avsm_torch.synthetic.av_scene import SOURCES, make_av_demo, plane_wave_field
 from avsm_torch.cli import main
-from avsm_torch.cli.run import _rss_mb, open_audio, open_video, paired_frames, run_video
+from avsm_torch.pipeline import open_audio, open_video, paired_frames, rss_mb, run_video
 from avsm_torch.io import VideoWriter
 from avsm_torch.ops.normalization import lin_rescale
 from avsm_torch.proto.pyramid import pyramid_sizes
@@ -329,7 +329,7 @@ def _long_clip(d: Path, n: int, h: int, w: int, fs: int, rate: float = 10.0):
 
 def test_constant_memory_over_3000_frames(tmp_path):
     """3000 frames (300 s at 10 frames/s) through the whole run path (VideoReader, hop-by-hop WAV
-    reading, FrameStream → AVSMNet, overlay and panel encoding, five NPY stacks) at 16×32 with
+    reading, BatchedAVSMStream → AVSMNet, overlay and panel encoding, five NPY stacks) at 16×32 with
     order-1 ambiX at 16 kHz. To fit the suite's budget: a reduced AVSMNet (channels I, M, A, a
     4-level pyramid collapsing at level 3, a 16×32 audio grid; the full 5-channel, 10-level model
     costs ~60 ms a frame even at 24×48) and ``--batch 4`` (4 frames per model call, the same maps
@@ -341,7 +341,7 @@ def test_constant_memory_over_3000_frames(tmp_path):
 
     def sample(k, t):
         if k in (100, n // 2) or k == n - 1:
-            rss[k] = _rss_mb()
+            rss[k] = rss_mb()
 
     overrides = {"channels": ["intensity", "motion", "audio"], "pyramid.levels": 4, "merge.collapse_level": 3,
                  "audio.grid": [16, 32]}

@@ -29,7 +29,7 @@ def run(threads: int = 2) -> None:
     import torch
 
     from avsm_torch.synthetic.av_scene import make_av_demo
-    from avsm_torch.cli.run import run_video
+    from avsm_torch.pipeline import run_video
 
     torch.set_num_threads(int(threads))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")

@@ -25,11 +25,15 @@ import os
 import sys
 from pathlib import Path
 
-
+from ..io import save_image_atomic
+from ..pipeline import analyse_image, run_video
+from ..pipeline.runtime import prepare_out_dir
 from ..synthetic.still_scene import DEFAULT_SIZE, OBJECTS, make_demo_scene
 from . import common
+from .run import print_report
 
 __all__ = ["add_parser", "run", "run_av"]
+
 
 def add_parser(subparsers: "argparse._SubParsersAction") -> argparse.ArgumentParser:
     """Register ``avsm demo``."""
@@ -74,32 +78,33 @@ def run(args: argparse.Namespace) -> int:
         args.model = "russell2014"
     h, w = args.size
     out_dir = Path(args.out)
-    common.prepare_out_dir(out_dir)
+    prepare_out_dir(out_dir)
     scene = make_demo_scene(h, w, args.seed)
     label = f"built-in demo scene (make_demo_scene, {h}x{w}, seed {args.seed})"
     print(f"avsm demo: synthesized {label}")
-    scene_path = common.save_image(out_dir / "scene.png", scene)
-    common.analyse(
+    scene_path = save_image_atomic(out_dir / "scene.png", scene)
+    summary = analyse_image(
         scene,
-        input_label=label,
-        out_dir=out_dir,
-        model_name=args.model,
+        out_dir,
+        model=args.model,
         device=args.device,
         dtype=args.dtype,
+        input_label=label,
         extra_files={"scene.png": f"the synthetic input scene, {h}x{w}"},
         extra_summary={"scene": {"generator": "avsm_torch.synthetic.still_scene.make_demo_scene", "height": h, "width": w,
                                  "seed": args.seed, "objects_xy_fraction": OBJECTS,
                                  "file": scene_path.name}},
+        say=common.say,
         prog="avsm demo",
     )
+    common.print_image_report(summary, out_dir)
     return 0
 
 
 def run_av(args: argparse.Namespace) -> int:
     """``avsm demo`` without ``--image``: synthesize the audio-visual clip and run ``avsm run`` on it."""
-    from ..synthetic.av_scene import RATE, make_av_demo
     from ..io import save_json_atomic
-    from .run import run_video
+    from ..synthetic.av_scene import RATE, make_av_demo
 
     h, w = args.size
     seconds = float(args.seconds)
@@ -107,7 +112,7 @@ def run_av(args: argparse.Namespace) -> int:
         raise common.UsageError(f"--seconds: expected a duration between {1.0 / RATE:g} and 600 s, got {args.seconds}")
     model = args.model or "avsm1"
     out_dir = Path(args.out)
-    common.prepare_out_dir(out_dir)
+    prepare_out_dir(out_dir)
     in_dir = out_dir / "input"
     print(f"avsm demo: synthesizing a {seconds:g} s audio-visual 360-degree clip ({h}x{w}, {RATE:g} frames/s; "
           f"loudspeaker on/off, silent moving ball, humming moving drone; 64-microphone rigid-sphere recording) "
@@ -116,8 +121,10 @@ def run_av(args: argparse.Namespace) -> int:
     save_json_atomic(in_dir / "truth.json", {"size": [h, w], "rate": demo.rate, "fs": demo.fs, "frames": demo.truth})
     print(f"avsm demo: avsm run {demo.video} --audio {demo.mics} --audio-format mics --array {demo.layout} "
           f"--model {model} --out {out_dir} --save-maps --proposals", flush=True)
-    run_video(demo.video, out_dir, audio=demo.mics, audio_format="mics", array=str(demo.layout), model=model,
-              device=args.device, save_maps=True, proposals=True, dtype=args.dtype, prog="avsm demo")
+    summary = run_video(demo.video, out_dir, audio=demo.mics, audio_format="mics", array=str(demo.layout), model=model,
+                        device=args.device, save_maps=True, proposals=True, dtype=args.dtype, progress=True,
+                        say=common.say, prog="avsm demo")
+    print_report(summary, out_dir, "avsm demo")
     print(f"avsm demo: done. Watch {out_dir / 'overlay.mp4'} and {out_dir / 'panel.mp4'}, see {out_dir / 'timeline.png'}; "
           f"the input clip, its audio and the ground truth (truth.json) are in {in_dir}{os.sep}")
     return 0

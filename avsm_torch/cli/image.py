@@ -14,6 +14,9 @@ import argparse
 import time
 from pathlib import Path
 
+from ..pipeline import analyse_image, read_image
+from ..pipeline.image import check_model_name
+from ..pipeline.runtime import prepare_out_dir
 from . import common
 
 __all__ = ["add_parser", "run"]
@@ -45,31 +48,16 @@ def add_parser(subparsers: "argparse._SubParsersAction") -> argparse.ArgumentPar
 
 def run(args: argparse.Namespace) -> int:
     """Run ``avsm image``; returns the exit code."""
-    from ..io import read_frame_rgb
-
-    common.check_model_name(args.model)  # before any work: a usage error
+    check_model_name(args.model)  # before any work: a usage error
     path = Path(args.path)
     t0 = time.perf_counter()
-    try:
-        image = read_frame_rgb(path)
-    except FileNotFoundError:
-        raise common.CLIError(f"PATH: no such file: '{path}'") from None
-    except ValueError as e:
-        if path.is_dir():
-            raise common.CLIError(f"PATH: '{path}' is a folder, expected an image file") from None
-        raise common.CLIError("PATH: " + str(e).removeprefix("path: ")) from None
+    image = read_image(path)
     t_read = time.perf_counter() - t0
     out_dir = Path(args.out) if args.out is not None else Path("avsm_out") / path.stem
-    common.prepare_out_dir(out_dir)
+    prepare_out_dir(out_dir)
     print(f"avsm image: read {path} ({image.shape[0]}x{image.shape[1]})")
-    common.analyse(
-        image,
-        input_label=str(path),
-        out_dir=out_dir,
-        model_name=args.model,
-        device=args.device,
-        dtype=args.dtype,
-        prog="avsm image",
-        timings={"read_s": round(t_read, 4)},
-    )
+    summary = analyse_image(image, out_dir, model=args.model, device=args.device, dtype=args.dtype,
+                            input_label=str(path), timings={"read_s": round(t_read, 4)}, say=common.say,
+                            prog="avsm image")
+    common.print_image_report(summary, out_dir)
     return 0
