@@ -66,6 +66,12 @@ def add_model_options(p: argparse.ArgumentParser) -> None:
         default="float32",
         help="compute precision (default: float32); float64 reproduces the MATLAB reference to rounding, about 2-4x slower",
     )
+    p.add_argument(
+        "--compile",
+        action="store_true",
+        help="run the model's core through torch.compile (needs a C++ compiler; the first call compiles, "
+        "which takes minutes; falls back to eager with a warning)",
+    )
 
 
 def print_files(out_dir: Path, files: Mapping[str, str], out: Callable[[str], Any] = print) -> None:

@@ -89,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         model=args.model,
         device=args.device,
         dtype=args.dtype,
+        compile=args.compile,
         input_label=label,
         extra_files={"scene.png": f"the synthetic input scene, {h}x{w}"},
         extra_summary={"scene": {"generator": "avsm_torch.synthetic.still_scene.make_demo_scene", "height": h, "width": w,
@@ -122,8 +123,8 @@ def run_av(args: argparse.Namespace) -> int:
     print(f"avsm demo: avsm run {demo.video} --audio {demo.mics} --audio-format mics --array {demo.layout} "
           f"--model {model} --out {out_dir} --save-maps --proposals", flush=True)
     summary = run_video(demo.video, out_dir, audio=demo.mics, audio_format="mics", array=str(demo.layout), model=model,
-                        device=args.device, save_maps=True, proposals=True, dtype=args.dtype, progress=True,
-                        say=common.say, prog="avsm demo")
+                        device=args.device, save_maps=True, proposals=True, dtype=args.dtype, compile=args.compile,
+                        progress=True, say=common.say, prog="avsm demo")
     print_report(summary, out_dir, "avsm demo")
     print(f"avsm demo: done. Watch {out_dir / 'overlay.mp4'} and {out_dir / 'panel.mp4'}, see {out_dir / 'timeline.png'}; "
           f"the input clip, its audio and the ground truth (truth.json) are in {in_dir}{os.sep}")

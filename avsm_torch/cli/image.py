@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     prepare_out_dir(out_dir)
     print(f"avsm image: read {path} ({image.shape[0]}x{image.shape[1]})")
     summary = analyse_image(image, out_dir, model=args.model, device=args.device, dtype=args.dtype,
-                            input_label=str(path), timings={"read_s": round(t_read, 4)}, say=common.say,
+                            compile=args.compile, input_label=str(path), timings={"read_s": round(t_read, 4)}, say=common.say,
                             prog="avsm image")
     common.print_image_report(summary, out_dir)
     return 0

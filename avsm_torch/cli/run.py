@@ -137,6 +137,9 @@ def add_parser(subparsers: "argparse._SubParsersAction") -> argparse.ArgumentPar
                    help="frames per model call (default: 1; larger batches trade memory for speed, same results)")
     p.add_argument("--save-maps", action="store_true", help="write one NAME.npy (T, h, w) float32 per map of --maps")
     p.add_argument("--proposals", action="store_true", help="write proposals.jsonl: proto-object boxes per frame")
+    p.add_argument("--compile", action="store_true",
+                   help="run the model's core through torch.compile (needs a C++ compiler; compiles once on the first "
+                        "frame, which pays off on long videos; falls back to eager with a warning)")
     p.set_defaults(func=run)
     return p
 
@@ -147,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
     summary = run_video(
         args.video, out_dir, audio=args.audio, audio_format=args.audio_format, array=args.array, model=args.model,
         maps=args.maps, rate=args.rate, start=args.start, end=args.end, device=args.device, batch=args.batch,
-        save_maps=args.save_maps, proposals=args.proposals, progress=True, say=common.say,
+        save_maps=args.save_maps, proposals=args.proposals, compile=args.compile, progress=True, say=common.say,
     )
     print_report(summary, out_dir)
     return 0

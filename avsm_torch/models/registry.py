@@ -40,11 +40,14 @@ def get_config(name: str, **overrides: Any) -> Dict[str, Any]:
     return merge_overrides(load_config(name), overrides, name)
 
 
-def create_model(name: str, **overrides: Any) -> nn.Module:
+def create_model(name: str, compile: bool = False, **overrides: Any) -> nn.Module:
     """Build zoo model ``name`` from its YAML configuration.
 
     Args:
         name: a name from :func:`list_models`.
+        compile: run the model's proto-object core through ``torch.compile`` (see
+            :func:`~avsm_torch.models.compile.compile_model`; eager with one warning where no
+            C++ compiler is present). The compiled model is not TorchScript-scriptable.
         **overrides: configuration keys of the model's YAML, dotted (``**{"pyramid.levels": 8}``)
             or nested (``pyramid={"levels": 8}``); an unknown key raises ``ValueError``.
 
@@ -59,4 +62,9 @@ def create_model(name: str, **overrides: Any) -> nn.Module:
     dtype = cfg.get("dtype", "float32")
     if dtype not in _DTYPES:
         raise ValueError(f"dtype: expected one of {sorted(_DTYPES)}, got {dtype!r}")
-    return model.to(_DTYPES[dtype]).eval()
+    model = model.to(_DTYPES[dtype]).eval()
+    if compile:
+        from .compile import compile_model
+
+        model = compile_model(model)
+    return model

@@ -26,8 +26,8 @@ def check_model_name(name: str) -> None:
         raise UsageError(f"--model: unknown model {name!r}; available models: {', '.join(names)} (see 'avsm models')")
 
 
-def build_model(name: str, dtype: str, device: Any) -> Tuple[Any, Dict[str, Any]]:
-    """Zoo model ``name`` in ``dtype`` on ``device``, and its configuration.
+def build_model(name: str, dtype: str, device: Any, compile: bool = False) -> Tuple[Any, Dict[str, Any]]:
+    """Zoo model ``name`` in ``dtype`` on ``device`` (through ``torch.compile`` if ``compile``), and its configuration.
 
     Where the model's configuration has a ``dtype`` key the model is built in that precision
     (its fixed weights are then cast once from float64, not float32 → float64).
@@ -40,9 +40,9 @@ def build_model(name: str, dtype: str, device: Any) -> Tuple[Any, Dict[str, Any]
     try:
         cfg = get_config(name)
         if "dtype" in cfg:
-            model = create_model(name, dtype=dtype)
+            model = create_model(name, dtype=dtype, compile=compile)
         else:
-            model = create_model(name).to(getattr(torch, dtype))
+            model = create_model(name, compile=compile).to(getattr(torch, dtype))
         model = model.to(device).eval()
     except (ImportError, ValueError, TypeError, KeyError, OSError, RuntimeError) as e:
         raise PipelineError(f"--model {name}: the model could not be built ({type(e).__name__}: {e})") from None
@@ -106,6 +106,7 @@ def analyse_image(
     model: str = "russell2014",
     device: str = "cpu",
     dtype: str = "float32",
+    compile: bool = False,
     input_label: str = "image",
     extra_files: Optional[Mapping[str, str]] = None,
     extra_summary: Optional[Mapping[str, Any]] = None,
@@ -124,6 +125,7 @@ def analyse_image(
         image: (H, W, 3) uint8 RGB.
         out_dir: the output folder.
         model, device, dtype: as the options of ``avsm image``.
+        compile: run the model through ``torch.compile`` (``--compile``).
         input_label: what the input was (a path or a description), for the summary.
         extra_files: more files already written into ``out_dir``, name → description, listed
             in the summary.
@@ -149,7 +151,7 @@ def analyse_image(
     H, W = int(image.shape[0]), int(image.shape[1])
     dev = resolve_device(device)
     t0 = time.perf_counter()
-    net, cfg = build_model(model, dtype, dev)
+    net, cfg = build_model(model, dtype, dev, compile)
     level = map_level(cfg)
     at_level = f"level {level}" if level is not None else "native resolution"
     t_build = time.perf_counter() - t0

@@ -105,7 +105,8 @@ def _parse_maps(text: Optional[str], channels: Sequence[str]) -> List[str]:
     return list(dict.fromkeys(names))
 
 
-def _build(model: str, audio_input: Optional[AudioInput], dtype: str, overrides: Optional[Mapping[str, Any]], dev: Any):
+def _build(model: str, audio_input: Optional[AudioInput], dtype: str, overrides: Optional[Mapping[str, Any]], dev: Any,
+           compile: bool = False):
     from ..models import create_model, get_config
 
     kw: Dict[str, Any] = {"audio.array": None, "dtype": dtype}
@@ -116,7 +117,7 @@ def _build(model: str, audio_input: Optional[AudioInput], dtype: str, overrides:
     kw.update(overrides or {})  # dotted and nested keys merge; the caller's come last
     try:
         cfg = get_config(model, **kw)
-        net = create_model(model, **kw).to(dev).eval()
+        net = create_model(model, compile=compile, **kw).to(dev).eval()
     except (ImportError, ValueError, TypeError, KeyError, OSError, RuntimeError) as e:
         raise PipelineError(f"--model {model}: the model could not be built ({type(e).__name__}: {one_line(e)})") from None
     return net, cfg
@@ -135,6 +136,7 @@ class _Settings:
     dtype: str
     overrides: Mapping[str, Any]
     prog: str
+    compile: bool = False
 
 
 @dataclass
@@ -166,7 +168,7 @@ class _VideoRun:
         self.on_frame = on_frame
         self.bar: Any = None  # the progress bar while the frames stream
         t0 = time.perf_counter()
-        self.net, self.cfg = _build(settings.model, audio_input, settings.dtype, settings.overrides, dev)
+        self.net, self.cfg = _build(settings.model, audio_input, settings.dtype, settings.overrides, dev, settings.compile)
         self.output = str(self.cfg["output"])
         self.proposer = None
         if settings.proposals:
@@ -348,7 +350,7 @@ class _VideoRun:
             "video": {"path": str(reader.path), "size": [H, W], "fps": reader.fps, "frame_count": reader.frame_count,
                       "duration_s": round(reader.duration, 4)},
             "audio": None if self.audio_input is None else self.audio_input.describe(),
-            "model": {"name": s.model, "output": output, "channels": s.channels, "dtype": s.dtype,
+            "model": {"name": s.model, "output": output, "channels": s.channels, "dtype": s.dtype, "compile": bool(s.compile),
                       "device": str(self.dev), "collapse_level": int(self.cfg["merge"]["collapse_level"]),
                       "overrides": jsonable(dict(s.overrides))},
             "settings": {"rate": reader.rate, "start": reader.start, "end": reader.end, "batch": s.batch,
@@ -414,6 +416,7 @@ def run_video(
     save_maps: bool = False,
     proposals: bool = False,
     dtype: str = "float32",
+    compile: bool = False,
     model_overrides: Optional[Mapping[str, Any]] = None,
     progress: bool = False,
     on_frame: Optional[Callable[[int, float], None]] = None,
@@ -434,6 +437,8 @@ def run_video(
             proposals: the options of ``avsm run`` (``maps`` as the comma-separated text of
             ``--maps``; ``audio=None`` reads the container's own audio track when PyAV can).
         dtype: ``"float32"`` or ``"float64"``.
+        compile: run the model's core through ``torch.compile`` (``--compile``; it compiles on the
+            first frame, then every frame of the video reuses it).
         model_overrides: configuration keys for ``create_model`` after the audio keys, e.g. a
             reduced pyramid.
         progress: show a tqdm bar on stderr.
@@ -500,7 +505,7 @@ def run_video(
         channels = list(base_cfg["channels"])
         settings = _Settings(model=model, maps=_parse_maps(maps, channels), channels=channels, batch=batch,
                              save_maps=save_maps, proposals=proposals, dtype=dtype, overrides=dict(model_overrides or {}),
-                             prog=prog)
+                             prog=prog, compile=bool(compile))
         audio_input = open_audio(reader, audio, audio_format, array, warn=note_warning, say=say,
                                  band_hi=float(base_cfg["audio"]["band_hz"][1]), default_array=base_cfg["audio"]["array"],
                                  band_lo=float(base_cfg["audio"]["band_hz"][0]))
