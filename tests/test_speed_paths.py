@@ -68,3 +68,21 @@ def test_compile_wraps_the_core_where_a_compiler_exists(monkeypatch):
     m = avsm_torch.create_model("avsm1", compile=True)
     assert isinstance(m.core, torch._dynamo.eval_frame.OptimizedModule)
     assert avsm_torch.create_model("avsm1").core.__class__.__name__ == "ProtoObjectCore"
+
+
+@pytest.mark.parametrize("name", ["russell2014", "avsm1"])
+def test_subchannel_groups_give_the_same_maps(name):
+    """Large frames run border ownership and grouping over groups of sub-channels (memory);
+    forcing one sub-channel per pass on a small frame gives the same maps."""
+    m = avsm_torch.create_model(name, dtype="float64")
+    x = torch.rand(1, 3, 40, 56, generator=torch.Generator().manual_seed(5), dtype=torch.float64)
+    kw = {} if name == "russell2014" else {"next_frame": torch.roll(x, 2, -1)}
+    with torch.no_grad():
+        want = m(x, **kw)
+        assert m.core.subchannels_per_pass(torch.zeros(1, 9, 40, 56, dtype=torch.float64)) == 9
+        m.core.chunk_bytes = 1
+        assert m.core.subchannels_per_pass(torch.zeros(1, 9, 40, 56, dtype=torch.float64)) == 1
+        got = m(x, **kw)
+    assert torch.allclose(got.saliency, want.saliency, rtol=0, atol=1e-14 * float(want.saliency.abs().max()))
+    for a, b in zip(got.grouping, want.grouping):
+        assert torch.allclose(a, b, rtol=0, atol=1e-14 * max(float(b.abs().max()), 1e-300))

@@ -192,8 +192,9 @@ class BorderOwnership(nn.Module):
                     t2.mul_(a)
                 p1 = (t1 + 1.0).mul_(edge).relu_()
                 p2 = (t2 + 1.0).mul_(edge).relu_()
-                m2 = torch.rsub(t2, 1.0).mul_(edge).relu_()
-                m1 = torch.rsub(t1, 1.0).mul_(edge).relu_()
+                # 1 − t written in place as (−t) + 1: the same value (negation is exact)
+                m2 = t2.neg_().add_(1.0).mul_(edge).relu_()
+                m1 = t1.neg_().add_(1.0).mul_(edge).relu_()
                 return p1.add_(p2), m2.add_(m1)
             t1 = 0.5 * (sa + sb)  # L⋆K⁺ − D⋆K⁻
             t2 = 0.5 * (sb - sa)  # D⋆K⁺ − L⋆K⁻

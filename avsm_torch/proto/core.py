@@ -21,6 +21,12 @@ from .merge import AcrossScaleMerge
 from ..ops.normalization import cs_normalize, itti_normalize
 from .pyramid import ImagePyramid
 
+#: Working-set bound of one border-ownership + grouping pass over a group of sub-channels (bytes).
+CHUNK_BYTES = 3 * 2**30
+#: Values held per sub-channel and level-1 pixel by such a pass (side table of all levels, one
+#: level's accumulated side products, BO responses and grouping temporaries), measured.
+WORKING_FLOATS = 60
+
 __all__ = ["SubChannelLayout", "ProtoObjectCore", "ProtoObjectMaps", "MAP_SLOTS", "layout_for"]
 
 
@@ -160,6 +166,16 @@ class ProtoObjectCore(nn.Module):
         self.n_inputs = max(used) + 1
         self.norm_m = float(norm_m)
         self.r0 = r0
+        self.chunk_bytes = CHUNK_BYTES
+        self.working_floats = WORKING_FLOATS
+
+    def subchannels_per_pass(self, level1: Tensor) -> int:
+        """How many sub-channels one pass of border ownership and grouping takes, so that its
+        working set (≈ ``WORKING_FLOATS`` values per sub-channel and level-1 pixel) stays within
+        ``chunk_bytes``; all of them on frames up to a few megapixels in float32."""
+        n_sub = level1.shape[1]
+        per_sub = self.working_floats * level1.element_size() * level1.shape[0] * level1.shape[2] * level1.shape[3]
+        return max(1, min(n_sub, int(self.chunk_bytes // max(per_sub, 1))))
 
     def forward(self, maps: Tensor) -> ProtoObjectMaps:
         # Every stage from a map F to N(G^k) is invariant to F -> F + b (zero-sum kernels,
@@ -174,8 +190,7 @@ class ProtoObjectCore(nn.Module):
         maps = maps - maps.amin(dim=(-2, -1), keepdim=True)
         with torch.autograd.profiler.record_function("avsm.pyramid"):
             pyr = self.pyramid(maps)
-        # Level by level, each intermediate is dropped as soon as the next stage has used it, so
-        # that the peak memory is about the cross-scale side table plus one level's work.
+        # Level by level, each intermediate is dropped as soon as the next stage has used it.
         released = torch.empty(0, dtype=maps.dtype, device=maps.device)  # takes a freed slot's place
         light: List[Tensor] = []
         dark: List[Tensor] = []
@@ -189,22 +204,31 @@ class ProtoObjectCore(nn.Module):
             light.append(lt)
             dark.append(dk)
             edges.append(c)  # per input map; sub-channels share their map's edges
-        with torch.autograd.profiler.record_function("avsm.border_ownership"):
-            side = self.bo.side_table(light, dark)
+        per_level: List[Tensor] = []
+        for lt in light:
+            per_level.append(torch.zeros(lt.shape[0], self.n_channels, lt.shape[2], lt.shape[3], dtype=lt.dtype, device=lt.device))
+        # From here on every sub-channel is independent of the others, so on large frames they
+        # run in groups whose working set (the cross-scale side table and one level's border
+        # ownership and grouping) fits in ``chunk_bytes``; on ordinary frames in one group.
+        n_sub = light[0].shape[1]
+        step = self.subchannels_per_pass(light[0])
+        for s0 in range(0, n_sub, step):
+            s1 = min(n_sub, s0 + step)
+            with torch.autograd.profiler.record_function("avsm.border_ownership"):
+                side = self.bo.side_table([t[:, s0:s1] for t in light], [t[:, s0:s1] for t in dark])
+            source = self.sub_source[s0:s1]
+            channel = self.sub_channel[s0:s1]
+            for k in range(len(edges)):
+                with torch.autograd.profiler.record_function("avsm.border_ownership"):
+                    bp, bm = self.bo(side, k, edges[k].index_select(1, source))
+                with torch.autograd.profiler.record_function("avsm.grouping"):
+                    g = self.grouping(bp, bm)
+                with torch.autograd.profiler.record_function("avsm.normalization"):
+                    g = itti_normalize(g, self.norm_m)
+                    per_level[k] = per_level[k].index_add(1, channel, g)
         light.clear()
         dark.clear()
-        per_level: List[Tensor] = []
-        for k in range(len(edges)):
-            with torch.autograd.profiler.record_function("avsm.border_ownership"):
-                bp, bm = self.bo(side, k, edges[k].index_select(1, self.sub_source))
-            edges[k] = released
-            with torch.autograd.profiler.record_function("avsm.grouping"):
-                g = self.grouping(bp, bm)
-            with torch.autograd.profiler.record_function("avsm.normalization"):
-                g = itti_normalize(g, self.norm_m)
-                b, h, w = g.shape[0], g.shape[2], g.shape[3]
-                f = torch.zeros(b, self.n_channels, h, w, dtype=g.dtype, device=g.device)
-                per_level.append(f.index_add(1, self.sub_channel, g))
+        edges.clear()
         with torch.autograd.profiler.record_function("avsm.merge"):
             cm = self.merge(per_level)
         return ProtoObjectMaps(cm, per_level)
