@@ -10,7 +10,7 @@ Correlation (no flip) is the product with the conjugate kernel spectrum.
 """
 from __future__ import annotations
 
-from typing import Dict
+from typing import Dict, Tuple
 
 import torch
 from torch import Tensor, nn
@@ -71,6 +71,21 @@ class SpectralCorrelator(nn.Module):
             spec = torch.conj(torch.fft.rfft2(full))
             self._cache[key] = spec.to(torch.complex64 if x.dtype != torch.float64 else torch.complex128)
         return self._cache[key]
+
+    @torch.jit.export
+    def same_size(self, h: int, w: int) -> Tuple[int, int]:
+        """Transform size (fh, fw) of :meth:`same` for (h, w) planes."""
+        return smooth_size(h + self.kh // 2), smooth_size(w + self.kw // 2)
+
+    @torch.jit.export
+    def same_embedded(self, x: Tensor, h: int, w: int) -> Tensor:
+        """:meth:`same` of (h, w) planes held in the top-left corner of a zero buffer
+        (N, C, fh, fw) of the size :meth:`same_size` gives (no padded copy is made)."""
+        fh, fw = x.shape[-2], x.shape[-1]
+        spec = torch.fft.rfft2(x)
+        acc = (spec * self._centred_spectrum(fh, fw, x)).sum(dim=1)
+        y = torch.fft.irfft2(acc, s=[fh, fw])
+        return y[..., :h, :w]
 
     @torch.jit.export
     def same(self, x: Tensor) -> Tensor:

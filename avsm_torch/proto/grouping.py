@@ -107,11 +107,18 @@ class Grouping(nn.Module):
         b, s, n, h, w = bp.shape[0], bp.shape[1], bp.shape[2], bp.shape[3], bp.shape[4]
         p = self.pad
         q = 2 * p
-        # Interior planes: δ on the winner's G⁺ plane where δ > 0, −δ on its G⁻ plane where δ < 0.
-        planes = torch.zeros(b, s, 2 * n, h, w, dtype=bp.dtype, device=bp.device)
-        planes = planes.scatter(2, torch.cat([idx, idx + n], 2), torch.cat([torch.relu(dw), torch.relu(-dw)], 2))
-        g = torch.relu(self.spectral.same(planes.reshape(b * s, 2 * n, h, w)))
-        del planes
+        # Interior planes: δ on the winner's G⁺ plane where δ > 0, −δ on its G⁻ plane where δ < 0,
+        # written straight into the zero-padded transform buffer (no padded copy).
+        fh, fw = self.spectral.same_size(h, w)
+        buf = torch.zeros(b * s, 2 * n, fh, fw, dtype=bp.dtype, device=bp.device)
+        src = torch.cat([torch.relu(dw), torch.relu(-dw)], 2).reshape(b * s, 2, h, w)
+        if torch.is_grad_enabled() and src.requires_grad:
+            planes = buf[:, :, :h, :w].scatter(1, torch.cat([idx, idx + n], 2).reshape(b * s, 2, h, w), src)
+            buf = torch.nn.functional.pad(planes, [0, fw - w, 0, fh - h])
+        else:
+            buf[:, :, :h, :w].scatter_(1, torch.cat([idx, idx + n], 2).reshape(b * s, 2, h, w), src)
+        g = torch.relu(self.spectral.same_embedded(buf, h, w))
+        del buf, src
         top = self._terms(bp[..., :q, :], bm[..., :q, :], idx[..., :q, :], dw[..., :q, :], c, [p, p, p, 0])
         bottom = self._terms(bp[..., h - q :, :], bm[..., h - q :, :], idx[..., h - q :, :], dw[..., h - q :, :], c, [p, p, 0, p])
         left = self._terms(bp[..., :q], bm[..., :q], idx[..., :q], dw[..., :q], c, [p, 0, p, p])
@@ -131,13 +138,13 @@ class Grouping(nn.Module):
         # lowest orientation index); far cheaper than argmax over a short middle axis.
         mag = delta.abs()
         best = mag[:, :, 0]
-        idx = torch.zeros(b, s, h, w, dtype=torch.long, device=bp.device)
+        won = torch.zeros(b, s, h, w, dtype=torch.uint8, device=bp.device)
         for o in range(1, n):
             m_o = mag[:, :, o]
-            idx.masked_fill_(m_o > best, o)
+            won.masked_fill_(m_o > best, o)
             best = torch.maximum(best, m_o)
         del mag, best
-        idx = idx.unsqueeze(2)
+        idx = won.unsqueeze(2).long()
         dw = delta.gather(2, idx)
         del delta
         # Constant padding value of each inhibitory map: its maximum over the whole level, i.e.
