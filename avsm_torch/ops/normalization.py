@@ -15,9 +15,9 @@ __all__ = ["lin_rescale", "itti_normalize", "cs_normalize", "Rescale", "IttiNorm
 
 
 def _spatial_minmax(x: Tensor) -> Tuple[Tensor, Tensor]:
-    mx = x.amax(dim=(-2, -1), keepdim=True)
-    mn = x.amin(dim=(-2, -1), keepdim=True)
-    return mx, mn
+    flat = x.reshape(x.shape[:-2] + (-1,))
+    mn, mx = torch.aminmax(flat, dim=-1, keepdim=True)
+    return mx.unsqueeze(-1), mn.unsqueeze(-1)
 
 
 def lin_rescale(x: Tensor, lo: float = 0.0, hi: float = 1.0) -> Tensor:
@@ -44,13 +44,9 @@ def _local_maxima_factor(y: Tensor, m: float) -> Tensor:
     if h < 3 or w < 3:
         return torch.ones(shape, dtype=y.dtype, device=y.device)
     c = y[..., 1:-1, 1:-1]
-    is_max = (
-        (c >= m / 10.0)
-        & (c >= y[..., :-2, 1:-1])
-        & (c >= y[..., 2:, 1:-1])
-        & (c >= y[..., 1:-1, :-2])
-        & (c >= y[..., 1:-1, 2:])
-    )
+    # c >= each of its 4 neighbours and >= M/10  <=>  c >= the largest of them (max is exact)
+    nb = torch.maximum(torch.maximum(y[..., :-2, 1:-1], y[..., 2:, 1:-1]), torch.maximum(y[..., 1:-1, :-2], y[..., 1:-1, 2:]))
+    is_max = c >= nb.clamp_min_(m / 10.0)
     n = is_max.sum(dim=(-2, -1), keepdim=True)
     s = torch.where(is_max, c, torch.zeros_like(c)).sum(dim=(-2, -1), keepdim=True)
     mean = torch.where(s > 0, s / n.clamp(min=1).to(y.dtype), torch.zeros_like(s))
@@ -79,9 +75,11 @@ def cs_normalize(s: Tensor, m: float = 10.0) -> Tuple[Tensor, Tensor]:
     """
     light = torch.relu(s)
     dark = torch.relu(-s)
-    t = light + dark
+    t = s.abs()  # = L + D exactly
     t_max = t.amax(dim=(-2, -1), keepdim=True)
-    n_max = itti_normalize(t, m).amax(dim=(-2, -1), keepdim=True)
+    # max N(t) = max(Lin(t)) · factor: the factor is >= 0 and rounding is monotonic
+    y = lin_rescale(t, 0.0, m)
+    n_max = y.amax(dim=(-2, -1), keepdim=True) * _local_maxima_factor(y, m)
     kappa = torch.where(t_max > 0, n_max / torch.where(t_max > 0, t_max, torch.ones_like(t_max)), torch.zeros_like(t_max))
     return kappa * light, kappa * dark
 
