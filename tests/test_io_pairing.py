@@ -43,6 +43,7 @@ def test_hop_bounds_round_half_up_on_ties():
 def test_hop_bounds_is_the_shared_definition():
     from avsm_torch.audio.ambix import frame_bounds
 
+    assert hop_bounds is frame_bounds  # one implementation, two public names
     for fs, rate in ((48000, 29.97002997002997), (44100, 10.0), (48000, 7)):
         assert [hop_bounds(k, fs, rate) for k in range(50)] == [tuple(frame_bounds(k, fs, rate)) for k in range(50)]
 

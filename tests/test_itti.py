@@ -23,8 +23,9 @@ import torch
 import yaml
 
 from avsm_torch.itti import (
-    CenterSurround,
+    AcrossScaleDifference,
     DyadicPyramid,
+    dyadic_sizes,
     GaborOrientation,
     IterativeNormalization,
     Itti1998,
@@ -33,7 +34,6 @@ from avsm_torch.itti import (
     attenuation_width,
     build_itti1998,
     gabor_kernel,
-    pyramid_sizes,
     range_rescale,
 )
 from avsm_torch.itti.gabor import TOOLBOX_ROW_FACTORS
@@ -252,13 +252,13 @@ def test_gabor_kernels_and_factors_match_recorded():
 
 
 # ------------------------------------------------------------------ building blocks
-def test_pyramid_sizes_table():
-    assert len(pyramid_sizes(480, 640)) == 9 and pyramid_sizes(480, 640)[4] == (30, 40)
-    assert pyramid_sizes(480, 640)[-3:] == [(7, 10), (3, 5), (1, 2)]
-    assert pyramid_sizes(240, 320)[-1] == (1, 2) and len(pyramid_sizes(240, 320)) == 8
-    assert pyramid_sizes(512, 512)[-1] == (1, 1) and len(pyramid_sizes(512, 512)) == 10
-    assert pyramid_sizes(48, 64) == [(48, 64), (24, 32), (12, 16), (6, 8), (3, 4), (1, 2)]
-    assert pyramid_sizes(1411, 1411)[4] == (88, 88)
+def test_dyadic_sizes_table():
+    assert len(dyadic_sizes(480, 640)) == 9 and dyadic_sizes(480, 640)[4] == (30, 40)
+    assert dyadic_sizes(480, 640)[-3:] == [(7, 10), (3, 5), (1, 2)]
+    assert dyadic_sizes(240, 320)[-1] == (1, 2) and len(dyadic_sizes(240, 320)) == 8
+    assert dyadic_sizes(512, 512)[-1] == (1, 1) and len(dyadic_sizes(512, 512)) == 10
+    assert dyadic_sizes(48, 64) == [(48, 64), (24, 32), (12, 16), (6, 8), (3, 4), (1, 2)]
+    assert dyadic_sizes(1411, 1411)[4] == (88, 88)
 
 
 def test_reduce_skew_and_energy_preservation():
@@ -271,7 +271,7 @@ def test_reduce_skew_and_energy_preservation():
     # a constant keeps its value at every level, borders and small levels included
     for h, w in ((37, 53), (48, 64), (5, 300)):
         c = torch.full((2, 3, h, w), 0.7, dtype=torch.float64)
-        for level in pyr(c, len(pyramid_sizes(h, w))):
+        for level in pyr(c, len(dyadic_sizes(h, w))):
             assert torch.allclose(level, torch.full_like(level, 0.7), atol=1e-15, rtol=0)
     # the blockwise product used on long axes equals the single dense product
     dense = DyadicPyramid()
@@ -288,7 +288,7 @@ def test_reduce_skew_and_energy_preservation():
 
 
 def test_nearest_indices_and_attenuation():
-    cs = CenterSurround((3,), (1,))
+    cs = AcrossScaleDifference((3,), (1,))
     # level 3 (16 x 32) and level 4 (8 x 16) -> map size 8 x 16: 2:1 reads 2k + 1; 1:2 reads k // 2
     col3 = torch.arange(32, dtype=torch.float64).view(1, 1, 1, 32).expand(1, 1, 16, 32)
     col4 = torch.arange(16, dtype=torch.float64).view(1, 1, 1, 16).expand(1, 1, 8, 16)
@@ -310,7 +310,7 @@ def test_nearest_indices_and_attenuation():
 def test_nearest_ties_follow_matlab_float64_rule():
     # ITTI.md §7.1: output k reads i with -1/2 <= u - (i + 1) < 1/2, u = (k + 1)/s + (1 - 1/s)/2 in
     # float64; at exact ties of (k + 1/2)·n_in/n_out the rounding of u can pick the lower pixel.
-    cs = CenterSurround()
+    cs = AcrossScaleDifference()
     ties = flips = 0
     for n_out in (3, 7, 11, 15, 18, 22, 30, 44, 80):
         for n_in in range(n_out, 161):

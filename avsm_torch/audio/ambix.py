@@ -27,7 +27,7 @@ from torch import Tensor
 
 from .sh import fuma_to_ambix
 
-__all__ = ["read_ambix", "read_multichannel", "frame_bounds", "num_frames", "frames", "stack_frames"]
+__all__ = ["read_ambix", "read_multichannel", "frame_bounds", "num_frames", "frames", "stack_frames", "round_half_up"]
 
 Rate = Union[int, float, Fraction]
 
@@ -101,7 +101,8 @@ def _rate(x: Rate, name: str) -> Fraction:
     return f
 
 
-def _round_half_up(q: Fraction) -> int:
+def round_half_up(q: Fraction) -> int:
+    """The nearest integer to ``q``, halves rounded up (exact: ``q`` is a Fraction)."""
     return math.floor(q + Fraction(1, 2))
 
 
@@ -114,7 +115,7 @@ def frame_bounds(k: int, fs: Rate, fps: Rate) -> Tuple[int, int]:
         raise ValueError(f"k: expected a non-negative int frame index, got {k!r}")
     k = int(k)
     hop = _rate(fs, "fs") / _rate(fps, "fps")
-    return _round_half_up(k * hop), _round_half_up((k + 1) * hop)
+    return round_half_up(k * hop), round_half_up((k + 1) * hop)
 
 
 def num_frames(num_samples: int, fs: Rate, fps: Rate) -> int:

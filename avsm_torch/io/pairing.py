@@ -31,35 +31,18 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from ..audio.ambix import frame_bounds
+from ..audio.ambix import frame_bounds, round_half_up
 
 __all__ = ["hop_bounds", "AudioHopper", "read_container_audio"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
 
-def _round_half_up(x: Fraction) -> int:
-    return math.floor(x + Fraction(1, 2))
-
-
-def hop_bounds(k: int, fs: float, rate: float) -> Tuple[int, int]:
-    """Sample bounds ``[a, b)`` of the audio hop of analysis frame ``k``.
-
-    ``a = round(k·fs/rate)``, ``b = round((k+1)·fs/rate)``, halves rounded up, in exact
-    rational arithmetic: the project's one definition,
-    :func:`avsm_torch.audio.ambix.frame_bounds` (a float rate such as 29.97002997 is read as
-    30000/1001 there).
-
-    Args:
-        k: analysis frame index, >= 0.
-        fs: audio sample rate in Hz.
-        rate: analysis frames per second.
-
-    Returns:
-        ``(a, b)`` sample indices (ints), ``b > a`` whenever ``fs >= rate``.
-    """
-    a, b = frame_bounds(int(k), fs, rate)
-    return int(a), int(b)
+#: Sample bounds ``[a, b)`` of the audio hop of analysis frame ``k`` at ``rate`` frames per second:
+#: ``hop_bounds(k, fs, rate) = (round(k·fs/rate), round((k+1)·fs/rate))``, halves rounded up, in exact
+#: rational arithmetic. The pairing's name for the project's one definition,
+#: :func:`avsm_torch.audio.ambix.frame_bounds` (a float rate such as 29.97002997 is read as 30000/1001).
+hop_bounds = frame_bounds
 
 
 def _check_positive(name: str, value: float) -> float:
@@ -128,7 +111,7 @@ class AudioHopper:
         if not (math.isfinite(float(start)) and float(start) >= 0.0):
             raise ValueError(f"start: expected a time >= 0 s, got {start}")
         self.start = float(start)
-        self.offset = _round_half_up(Fraction(self.start) * Fraction(self.fs))
+        self.offset = round_half_up(Fraction(self.start) * Fraction(self.fs))
         total = int(signal.shape[1])
         tol = 1.0 / self.rate if tolerance is None else float(tolerance)
         if not (math.isfinite(tol) and tol >= 0.0):

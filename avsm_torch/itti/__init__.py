@@ -7,12 +7,12 @@ Example:
     >>> out.saliency.shape, out.conspicuity["color"].shape
     (torch.Size([2, 1, 30, 40]), torch.Size([2, 1, 30, 40]))
 """
-from .center_surround import CenterSurround, attenuation_width, cs_pairs
+from .across_scale import AcrossScaleDifference, attenuation_width, cs_pairs
 from .features import IttiFeatures
 from .gabor import GaborOrientation, gabor_kernel
 from .model import FEATURES, NORMTYPES, Itti1998, IttiOutput, build_itti1998
 from .normalization import IterativeNormalization, LocalMaxNormalization, range_rescale
-from .pyramid import DyadicPyramid, pyramid_sizes
+from .pyramid import DyadicPyramid, dyadic_sizes
 
 __all__ = [
     "Itti1998",
@@ -22,10 +22,10 @@ __all__ = [
     "NORMTYPES",
     "IttiFeatures",
     "DyadicPyramid",
-    "pyramid_sizes",
+    "dyadic_sizes",
     "GaborOrientation",
     "gabor_kernel",
-    "CenterSurround",
+    "AcrossScaleDifference",
     "cs_pairs",
     "attenuation_width",
     "IterativeNormalization",

@@ -15,11 +15,11 @@ from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 import torch
 from torch import Tensor, nn
 
-from .center_surround import CenterSurround
+from .across_scale import AcrossScaleDifference
 from .features import IttiFeatures
 from .gabor import BORDERS, GaborOrientation
 from .normalization import IterativeNormalization, LocalMaxNormalization
-from .pyramid import DyadicPyramid, pyramid_sizes
+from .pyramid import DyadicPyramid, dyadic_sizes
 
 __all__ = ["FEATURES", "NORMTYPES", "IttiOutput", "Itti1998", "build_itti1998"]
 
@@ -146,7 +146,7 @@ class Itti1998(nn.Module):
         self.gabor = GaborOrientation(
             orientations, gabor_period, gabor_sigma, gabor_elongation, int(gabor_size), gabor_phases, gabor_border
         )
-        self.center_surround = CenterSurround(
+        self.across_scale = AcrossScaleDifference(
             list(range(self.min_level, self.max_level + 1)), list(range(self.min_delta, self.max_delta + 1))
         )
         self.iterative = IterativeNormalization(num_iter=int(num_iter))
@@ -203,7 +203,7 @@ class Itti1998(nn.Module):
                     "x: expected values in [0, 1], got range [" + str(float(lo)) + ", " + str(float(hi)) + "]"
                 )
         h, w = x.shape[2], x.shape[3]
-        n_levels = len(pyramid_sizes(h, w))
+        n_levels = len(dyadic_sizes(h, w))
         if n_levels < self.min_levels_needed:
             raise ValueError(
                 "x: expected an image giving at least " + str(self.min_levels_needed)
@@ -222,7 +222,7 @@ class Itti1998(nn.Module):
         x, n_levels = self._check(x)
         stages: Dict[str, Tensor] = {}
         top = min(self.top_level, n_levels)
-        sizes = pyramid_sizes(x.shape[2], x.shape[3])
+        sizes = dyadic_sizes(x.shape[2], x.shape[3])
         out_h, out_w = sizes[self.map_level - 1]
 
         feats = self.features(x)
@@ -242,7 +242,7 @@ class Itti1998(nn.Module):
             for i, p in enumerate(levels):
                 stages["sub_L" + str(self.min_level + i)] = p
 
-        fmraw = self.center_surround(levels, self.min_level, n_levels, out_h, out_w)  # (B, S, P, h, w)
+        fmraw = self.across_scale(levels, self.min_level, n_levels, out_h, out_w)  # (B, S, P, h, w)
         b, s, n_pairs = fmraw.shape[0], fmraw.shape[1], fmraw.shape[2]
         fm = self._normalize(fmraw.reshape(b, s * n_pairs, out_h, out_w), 0.0, 10.0)
         fm = fm.reshape(b, s, n_pairs, out_h, out_w)

@@ -20,7 +20,7 @@ __all__ = [
     "TOOLBOX_REDUCE_KERNEL",
     "BAND_MIN",
     "BLOCK",
-    "pyramid_sizes",
+    "dyadic_sizes",
     "reduce_matrix",
     "banded_blocks",
     "DyadicPyramid",
@@ -30,7 +30,7 @@ __all__ = [
 TOOLBOX_REDUCE_KERNEL: Tuple[float, ...] = (1.0, 5.0, 10.0, 10.0, 5.0, 1.0, 1.0)
 
 
-def pyramid_sizes(h: int, w: int) -> List[Tuple[int, int]]:
+def dyadic_sizes(h: int, w: int) -> List[Tuple[int, int]]:
     """Sizes of all levels 1 .. L of an ``h`` × ``w`` image (ITTI.md §5.2)."""
     sizes = [(h, w)]
     while min(h, w) > 1:
@@ -106,7 +106,7 @@ class DyadicPyramid(nn.Module):
     Shape:
         - Input: (B, C, H, W)
         - Output: list of ``n_levels`` tensors, entry ``l - 1`` being level ``l`` of shape
-          (B, C, H_l, W_l) as given by :func:`pyramid_sizes`.
+          (B, C, H_l, W_l) as given by :func:`dyadic_sizes`.
     """
 
     __annotations__ = {"_cache": Dict[str, Tensor]}

@@ -1,4 +1,7 @@
-"""Centre-surround feature maps across scales (ITTI.md §7).
+"""Centre-surround feature maps as across-scale differences |X_c − X_s| (ITTI.md §7).
+
+Not to be confused with :class:`avsm_torch.proto.centre_surround.CentreSurround`, the DoG / Gabor
+correlation of one pyramid level in the proto-object model.
 
 Every pyramid level in use is resampled to the map level's size by MATLAB ``imresize(.., 'nearest')``
 (indices computed once per size on the host in float64, exactly as MATLAB does; the centre levels
@@ -16,7 +19,7 @@ from torch import Tensor, nn
 
 from ..ops.resize import MatlabResize
 
-__all__ = ["cs_pairs", "attenuation_width", "CenterSurround"]
+__all__ = ["cs_pairs", "attenuation_width", "AcrossScaleDifference"]
 
 
 def cs_pairs(center_levels: List[int], deltas: List[int], n_levels: int) -> List[Tuple[int, int]]:
@@ -46,7 +49,7 @@ def _ramp(n: int, b: int) -> Tensor:
     return torch.where(d < float(b), (d + 1.0) / float(b + 1), torch.ones_like(d))
 
 
-class CenterSurround(nn.Module):
+class AcrossScaleDifference(nn.Module):
     """Across-scale differences of pyramid levels at the map level.
 
     Args:
