@@ -14,16 +14,13 @@ from torch import Tensor, nn
 
 from ..audio import ArrayGeometry, AudioBeamformer, SphereToImage, SphericalArrayEncoder
 from ..proto.features import FeatureExtractor, check_frame
-from .fusion import ALL_CHANNELS, SeedFusion
+from .fusion import OUTPUTS, VISUAL, SeedFusion
 from ..flow.motion import MotionMagnitude
-from ..proto.core import ProtoObjectCore, layout_for
+from ..proto.core import CHANNELS, ProtoObjectCore, layout_for
 from ..proto.pyramid import to_frame
 from ..ops.resize import resize_to
 
 __all__ = ["AVSMOutput", "AVSMNet", "upsample_to_frame", "OUTPUTS"]
-
-OUTPUTS = ("vsm", "asm", "avsm1", "avsm2", "avsm3")
-
 
 class AVSMOutput(NamedTuple):
     """Output of :class:`AVSMNet`; every map is (B, 1, h, w) at the collapse level (8).
@@ -117,7 +114,7 @@ class AVSMNet(nn.Module):
 
     def __init__(
         self,
-        channels: Sequence[str] = ALL_CHANNELS,
+        channels: Sequence[str] = CHANNELS,
         output: str = "avsm1",
         vsm_weights: Optional[Dict[str, float]] = None,
         avsm1_weights: Optional[Dict[str, float]] = None,
@@ -148,8 +145,8 @@ class AVSMNet(nn.Module):
     ) -> None:
         super().__init__()
         channels = tuple(channels)
-        if len(channels) == 0 or any(c not in ALL_CHANNELS for c in channels):
-            raise ValueError(f"channels: expected a non-empty subset of {ALL_CHANNELS}, got {channels}")
+        if len(channels) == 0 or any(c not in CHANNELS for c in channels):
+            raise ValueError(f"channels: expected a non-empty subset of {CHANNELS}, got {channels}")
         if len(set(channels)) != len(channels):
             raise ValueError(f"channels: expected distinct names, got {channels}")
         if output not in OUTPUTS:
@@ -161,8 +158,8 @@ class AVSMNet(nn.Module):
         self.core = ProtoObjectCore(layout, **core)
         self.fusion = SeedFusion(
             self.channels,
-            vsm_weights if vsm_weights is not None else {c: 0.25 for c in ("intensity", "color", "orientation", "motion")},
-            avsm1_weights if avsm1_weights is not None else {c: 0.2 for c in ALL_CHANNELS},
+            vsm_weights if vsm_weights is not None else {c: 0.25 for c in VISUAL},
+            avsm1_weights if avsm1_weights is not None else {c: 0.2 for c in CHANNELS},
             avsm2_weights if avsm2_weights is not None else {"vsm": 0.5, "audio": 0.5},
             avsm3_rescale,
             final_rescale,

@@ -25,11 +25,12 @@ import torch
 from torch import Tensor, nn
 
 from ..ops.normalization import itti_normalize, lin_rescale
+from ..proto.core import CHANNELS
 
-__all__ = ["FusionMaps", "SeedFusion", "VISUAL", "ALL_CHANNELS"]
+__all__ = ["FusionMaps", "SeedFusion", "VISUAL", "OUTPUTS"]
 
-VISUAL = ("intensity", "color", "orientation", "motion")
-ALL_CHANNELS = ("intensity", "color", "orientation", "motion", "audio")
+#: The channels of VSM: I, C, O, M.
+VISUAL = CHANNELS[:4]
 
 
 class FusionMaps(NamedTuple):
@@ -40,6 +41,10 @@ class FusionMaps(NamedTuple):
     avsm1: Tensor
     avsm2: Tensor
     avsm3: Tensor
+
+
+#: Names of the fused maps (the fields of :class:`FusionMaps`; also the zoo's AVSMNet models).
+OUTPUTS = FusionMaps._fields
 
 
 class SeedFusion(nn.Module):
@@ -78,7 +83,7 @@ class SeedFusion(nn.Module):
             raise ValueError(f"absent: expected 'renormalize' or 'zero', got {absent!r}")
         for name, weights, allowed in (
             ("vsm_weights", vsm_weights, VISUAL),
-            ("avsm1_weights", avsm1_weights, ALL_CHANNELS),
+            ("avsm1_weights", avsm1_weights, CHANNELS),
             ("avsm2_weights", avsm2_weights, ("vsm", "audio")),
         ):
             bad = [k for k in weights if k not in allowed]

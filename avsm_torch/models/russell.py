@@ -8,7 +8,7 @@ from torch import Tensor, nn
 
 from ..proto.features import FeatureExtractor, check_frame
 from ..ops.normalization import itti_normalize
-from ..proto.core import ProtoObjectCore, layout_for
+from ..proto.core import STATIC_CHANNELS, ProtoObjectCore, layout_for
 
 __all__ = ["SaliencyOutput", "Russell2014"]
 
@@ -25,9 +25,6 @@ class SaliencyOutput(NamedTuple):
     saliency: Tensor
     conspicuity: Dict[str, Tensor]
     grouping: List[Tensor]
-
-
-CHANNELS = ("intensity", "color", "orientation")
 
 
 class Russell2014(nn.Module):
@@ -52,7 +49,7 @@ class Russell2014(nn.Module):
 
     def __init__(
         self,
-        channels: Sequence[str] = CHANNELS,
+        channels: Sequence[str] = STATIC_CHANNELS,
         lum_mask_frac: float = 0.1,
         reference_weight: float = 1.0 / 3.0,
         min_size: int = 3,
@@ -61,8 +58,8 @@ class Russell2014(nn.Module):
         super().__init__()
         channels = tuple(channels)
         for c in channels:
-            if c not in CHANNELS:
-                raise ValueError(f"channels: expected names from {CHANNELS}, got {c!r}")
+            if c not in STATIC_CHANNELS:
+                raise ValueError(f"channels: expected names from {STATIC_CHANNELS}, got {c!r}")
         if len(channels) == 0:
             raise ValueError("channels: expected at least one channel, got none")
         layout = layout_for(channels)  # input maps: I, RG, GR, BY, YB

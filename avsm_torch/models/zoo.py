@@ -4,6 +4,7 @@ from __future__ import annotations
 from typing import Any, Dict
 
 from .registry import register_model
+from .fusion import OUTPUTS
 from .russell import Russell2014
 
 __all__ = ["core_kwargs", "build_russell2014"]
@@ -104,7 +105,7 @@ def _register_avsm(name: str) -> None:
     build.__doc__ = f"AVSMNet configured as {name!r} (configs/{name}.yaml)."
 
 
-for _name in ("vsm", "asm", "avsm1", "avsm2", "avsm3"):
+for _name in OUTPUTS:
     _register_avsm(_name)
 
 

@@ -21,7 +21,7 @@ from .merge import AcrossScaleMerge
 from ..ops.normalization import cs_normalize, itti_normalize
 from .pyramid import ImagePyramid
 
-__all__ = ["SubChannelLayout", "ProtoObjectCore", "ProtoObjectMaps", "MAP_SLOTS", "layout_for"]
+__all__ = ["CHANNELS", "STATIC_CHANNELS", "SubChannelLayout", "ProtoObjectCore", "ProtoObjectMaps", "MAP_SLOTS", "layout_for"]
 
 
 class SubChannelLayout(NamedTuple):
@@ -41,6 +41,11 @@ class SubChannelLayout(NamedTuple):
     ori_channel: int
     n_channels: int
 
+
+#: Channel names of the zoo's models, in the seed paper's order I, C, O, M, A.
+CHANNELS = ("intensity", "color", "orientation", "motion", "audio")
+#: The static channels of Russell et al. (2014): I, C, O.
+STATIC_CHANNELS = CHANNELS[:3]
 
 # Input-map slots of the zoo's models: 0 = I, 1..4 = RG, GR, BY, YB, 5 = motion, 6 = audio.
 MAP_SLOTS = {"intensity": [0], "color": [1, 2, 3, 4], "motion": [5], "audio": [6]}
@@ -62,7 +67,7 @@ def layout_for(channels: Sequence[str]) -> SubChannelLayout:
             dog_maps.extend(MAP_SLOTS[c])
             dog_channels.extend([i] * len(MAP_SLOTS[c]))
         else:
-            raise ValueError(f"channels: unknown channel {c!r}; expected names from {sorted(MAP_SLOTS) + ['orientation']}")
+            raise ValueError(f"channels: unknown channel {c!r}; expected names from {CHANNELS}")
     return SubChannelLayout(dog_maps, dog_channels, 0 if ori_channel >= 0 else -1, ori_channel, len(channels))
 
 
