@@ -184,6 +184,29 @@ def test_input_routes_agree(model):
         assert torch.allclose(via_flow.avsm1, ref.avsm1, atol=1e-5)
 
 
+def test_float_frames_of_any_range_with_motion(model):
+    """0..255 floats (motion on, every motion route) give the maps of the same frames in [0, 1]."""
+    f0, f1 = _frame(A_POS[1]), _frame(A_POS[1] + SHIFT)
+    lo = torch.minimum(f0.amin(), f1.amin())
+    span = torch.maximum(f0.amax(), f1.amax()) - lo
+    u0, u1 = (f0 - lo) / span, (f1 - lo) / span  # the pair jointly in [0, 1], spanning it
+    with torch.no_grad():
+        ref = model(u0, next_frame=u1)
+        big = model(255.0 * u0, next_frame=255.0 * u1)
+        shifted = model(u0 - 0.5, next_frame=u1 - 0.5)  # zero-mean floats
+        streamed = AVSMStream(model)
+        streamed.push(255.0 * u0)
+        via_stream = streamed.push(255.0 * u1)
+    for out in (big, shifted, via_stream):
+        assert torch.allclose(out.motion, ref.motion, atol=1e-4 * float(ref.motion.max()))
+        for k in ("vsm", "avsm1", "avsm2", "avsm3"):
+            assert torch.allclose(getattr(out, k), getattr(ref, k), atol=1e-4), k
+    # frames already in [0, 1] reach the motion backend untouched
+    same = model.motion(f0, next_frame=f1)
+    with torch.no_grad():
+        assert torch.equal(model(f0, next_frame=f1).motion, same)
+
+
 def test_audio_peak_registered_at_source_pixel(model):
     """The loudness map registered to the frame peaks at the source's pixel (equirectangular)."""
     f0 = _frame(A_POS[1])

@@ -6,7 +6,7 @@
 - :class:`RAFTFlow` (``"raft"``): torchvision RAFT from a local weights file.
 """
 from .classic import ClassicFlow, classic_flow
-from .frames import GREY_WEIGHTS, check_flow, check_frame, check_frame_pair, to_grey
+from .frames import GREY_WEIGHTS, check_flow, check_flow_frame, check_flow_frame_pair, to_grey, to_unit_range
 from .median import median3, median_exact, median_filter, median_separable5
 from .opencv import OpenCVFlow
 from .raft import RAFTFlow
@@ -19,9 +19,10 @@ __all__ = [
     "classic_flow",
     "GREY_WEIGHTS",
     "check_flow",
-    "check_frame",
-    "check_frame_pair",
+    "check_flow_frame",
+    "check_flow_frame_pair",
     "to_grey",
+    "to_unit_range",
     "median3",
     "median_exact",
     "median_filter",

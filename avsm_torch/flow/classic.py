@@ -44,7 +44,7 @@ from typing import Any, List, Optional, Sequence
 import torch
 from torch import Tensor, nn
 
-from .frames import check_frame_pair, to_grey, work_dtype
+from .frames import check_flow_frame_pair, to_grey, work_dtype
 from .median import MEDIANS, median_filter
 from .sampling import decimate2, upsample_flow2, warp_bspline
 
@@ -291,7 +291,7 @@ class ClassicFlow(nn.Module):
         self.jit = bool(jit)
 
     def forward(self, frame0: Tensor, frame1: Tensor) -> Tensor:
-        check_frame_pair(frame0, frame1, "frame0", "frame1")
+        check_flow_frame_pair(frame0, frame1, "frame0", "frame1")
         dtype = work_dtype(frame0.dtype)
         i0 = to_grey(frame0, dtype)
         i1 = to_grey(frame1, dtype)

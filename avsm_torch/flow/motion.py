@@ -41,7 +41,7 @@ import torch
 from torch import Tensor, nn
 
 from .classic import ClassicFlow
-from .frames import check_flow, check_frame, check_frame_pair
+from .frames import check_flow, check_flow_frame, check_flow_frame_pair
 from .opencv import OpenCVFlow
 from .raft import RAFTFlow
 
@@ -127,12 +127,12 @@ class MotionMagnitude(nn.Module):
         if next_frame is not None and flow is not None:
             raise ValueError("next_frame, flow: expected exactly one of them, got both")
         if flow is not None:
-            check_frame(frame, "frame")
+            check_flow_frame(frame, "frame")
             check_flow(flow, "flow", frame)
             return torch.hypot(flow[:, 0:1], flow[:, 1:2])
         if next_frame is None:
             raise ValueError("next_frame, flow: expected exactly one of them, got neither")
-        check_frame_pair(frame, next_frame, "frame", "next_frame")
+        check_flow_frame_pair(frame, next_frame, "frame", "next_frame")
         uv = self.flow(frame, next_frame)
         return torch.hypot(uv[:, 0:1], uv[:, 1:2])
 
@@ -184,12 +184,12 @@ class MotionStream:
 
     def push(self, frame: Tensor) -> Optional[Tensor]:
         """Add frame t; return the (B, 1, H, W) motion map of frame t − 1, or ``None`` for t = 0."""
-        check_frame(frame, "frame")
+        check_flow_frame(frame, "frame")
         prev = self._prev
         self._prev = frame
         if prev is None:
             return None
-        check_frame_pair(prev, frame, "previous frame", "frame")
+        check_flow_frame_pair(prev, frame, "previous frame", "frame")
         uv = self.magnitude.flow(prev, frame)
         self.last_flow = uv
         self._last_map = torch.hypot(uv[:, 0:1], uv[:, 1:2])
@@ -235,7 +235,7 @@ def motion_sequence(
         (identical to pushing the frames through :class:`MotionStream`).
     """
     _check_last_frame(last_frame)
-    check_frame(frames, "frames")
+    check_flow_frame(frames, "frames")
     if int(batch_size) < 1:
         raise ValueError(f"batch_size: expected >= 1, got {batch_size}")
     mag = magnitude if magnitude is not None else MotionMagnitude()

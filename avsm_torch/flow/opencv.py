@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from .frames import check_frame_pair, to_grey, work_dtype
+from .frames import check_flow_frame_pair, to_grey, work_dtype
 
 __all__ = ["OpenCVFlow", "DIS_PRESETS"]
 
@@ -93,7 +93,7 @@ class OpenCVFlow(nn.Module):
         return lambda a, b: cv2.calcOpticalFlowFarneback(a, b, None, ps, lv, ws, it, pn, sg, 0)
 
     def forward(self, frame0: Tensor, frame1: Tensor) -> Tensor:
-        check_frame_pair(frame0, frame1, "frame0", "frame1")
+        check_flow_frame_pair(frame0, frame1, "frame0", "frame1")
         g0 = _grey_u8(frame0)
         g1 = _grey_u8(frame1)
         calc = self._calc()

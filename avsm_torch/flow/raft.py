@@ -15,7 +15,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from .frames import check_frame_pair, work_dtype
+from .frames import check_flow_frame_pair, work_dtype
 
 __all__ = ["RAFTFlow", "RAFT_MODELS"]
 
@@ -86,7 +86,7 @@ class RAFTFlow(nn.Module):
         return self
 
     def forward(self, frame0: Tensor, frame1: Tensor) -> Tensor:
-        check_frame_pair(frame0, frame1, "frame0", "frame1")
+        check_flow_frame_pair(frame0, frame1, "frame0", "frame1")
         h, w = frame0.shape[2], frame0.shape[3]
         # RAFT needs sides that are multiples of 8 and at least 128 (its 4-level correlation
         # pyramid at 1/8 resolution): pad with replicated borders, crop the flow back.

@@ -15,6 +15,7 @@ from torch import Tensor, nn
 from ..audio import ArrayGeometry, AudioBeamformer, SphereToImage, SphericalArrayEncoder
 from ..proto.features import FeatureExtractor, check_frame
 from .fusion import OUTPUTS, VISUAL, SeedFusion
+from ..flow.frames import to_unit_range
 from ..flow.motion import MotionMagnitude
 from ..proto.core import CHANNELS, ProtoObjectCore, layout_for
 from ..proto.pyramid import to_frame
@@ -102,7 +103,9 @@ class AVSMNet(nn.Module):
         **core: parameters of :class:`~avsm_torch.proto.core.ProtoObjectCore`.
 
     Shape:
-        - frame, next_frame: (B, 3, H, W) float (any range) or uint8.
+        - frame, next_frame: (B, 3, H, W) float (any range) or uint8. The features normalise each
+          frame by its own min-max; the motion backend gets the pair as it is when it is uint8 or
+          in [0, 1], and otherwise mapped jointly to [0, 1] (:func:`~avsm_torch.flow.frames.to_unit_range`).
         - flow: (B, 2, H, W) optical flow (pixels), instead of ``next_frame``.
         - motion_map: (B, 1, H, W) ready flow magnitude, instead of either.
         - No motion input: the motion map is zero (a still frame); no audio input: the
@@ -309,6 +312,7 @@ class AVSMNet(nn.Module):
                 raise ValueError(
                     "next_frame: expected the frame's shape " + str(list(frame.shape)) + ", got " + str(list(next_frame.shape))
                 )
+            frame, next_frame = to_unit_range(frame, next_frame)  # the backends take [0, 1] floats or uint8
             return self.motion(frame, next_frame=next_frame).to(dtype)
         return torch.zeros(b, 1, h, w, dtype=dtype, device=frame.device)
 
