@@ -19,7 +19,7 @@ motion:
   last_frame: reuse            # streaming: last frame reuses flow t-1 -> t (or zero)
 audio:
   fs: 44100
-  frame_len: 4410              # 0.1 s = one video frame at 10 frames/s
+  frame_len: 4410              # (fixed) 0.1 s = one video frame at 10 frames/s (frames of any length are taken)
   band_hz: [300, 6500]
   grid: [64, 128]              # colatitude rows (cell centres) x azimuth columns
   azimuth_origin: 0.0          # phi_0 of column 0 (pi/128 for pixel centres)

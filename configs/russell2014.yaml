@@ -1,7 +1,8 @@
 # Russell et al. (2014) proto-object saliency, as the public MATLAB reference computes it.
 # Every key of shared spec PARAMETERS.md that applies to the static I/C/O model. Overrides passed to
 # avsm_torch.create_model use the same keys, dotted ("pyramid.levels": 8) or nested (pyramid={"levels": 8}).
-# Keys marked (fixed) document the reference's choice; only that value is accepted.
+# Keys marked (fixed) document the reference's choice; only that value is accepted. Where each key
+# goes: the tables of avsm_torch/models/config.py.
 name: russell2014
 description: Proto-object saliency (Russell et al. 2014), channels I, C, O; reference combination 1/3·ΣN(CM).
 dtype: float32               # compute precision; float64 reproduces the reference to rounding
@@ -60,5 +61,5 @@ fusion:
   mode: reference            # (fixed for this model) 1/3·Σ N(CM) over I, C, O
   reference_weight: 0.3333333333333333
 threshold:
-  high_salience: 0.75
-  contour_tol: 0.02
+  high_salience: 0.75        # (fixed) the isocontour level of the overlays
+  contour_tol: 0.02          # (fixed)

@@ -16,9 +16,9 @@ from ..audio import ArrayGeometry, AudioBeamformer, SphereToImage, SphericalArra
 from ..proto.features import FeatureExtractor, check_frame
 from .fusion import OUTPUTS, VISUAL, SeedFusion
 from ..flow.frames import to_unit_range
-from ..flow.motion import MotionMagnitude
+from ..flow.motion import LAST_FRAME_OPTIONS, MotionMagnitude
 from ..proto.core import CHANNELS, ProtoObjectCore, layout_for
-from ..proto.pyramid import to_frame
+from ..proto.pyramid import HALF_OCTAVE, to_frame
 from ..ops.resize import resize_to
 
 __all__ = ["AVSMOutput", "AVSMNet", "upsample_to_frame", "OUTPUTS"]
@@ -48,7 +48,7 @@ class AVSMOutput(NamedTuple):
 
 
 def upsample_to_frame(
-    m: Tensor, size: Tuple[int, int], clip: bool = True, registration: str = "pyramid", factor: float = 0.7071
+    m: Tensor, size: Tuple[int, int], clip: bool = True, registration: str = "pyramid", factor: float = HALF_OCTAVE
 ) -> Tensor:
     """Upsample a level-8 map (B, 1, h, w) to the frame size ``(H, W)`` (MATLAB-exact cubic).
 
@@ -84,6 +84,8 @@ class AVSMNet(nn.Module):
         flow_backend: motion backend ("torch" default, scriptable; "opencv-dis",
             "opencv-farneback", "raft" run outside the graph).
         flow_options: extra keyword arguments of the motion backend.
+        last_frame: how :class:`~avsm_torch.models.stream.AVSMStream` gives the last frame of a
+            sequence its motion by default: "reuse" (the flow t−1 → t) or "zero".
         audio_fs: sample rate of the audio frames (44100).
         audio_band: beamforming band in Hz ((300, 6500)).
         audio_beam: "pwd" (default), "maxre" or "cardioid".
@@ -129,6 +131,7 @@ class AVSMNet(nn.Module):
         lum_mask_frac: float = 0.1,
         flow_backend: str = "torch",
         flow_options: Optional[Dict[str, object]] = None,
+        last_frame: str = "reuse",
         audio_fs: float = 44100.0,
         audio_band: Tuple[float, float] = (300.0, 6500.0),
         audio_beam: str = "pwd",
@@ -173,6 +176,9 @@ class AVSMNet(nn.Module):
         self.use_motion = "motion" in channels
         self.use_audio = "audio" in channels
         self.flow_backend = flow_backend
+        if last_frame not in LAST_FRAME_OPTIONS:
+            raise ValueError(f"last_frame: expected one of {LAST_FRAME_OPTIONS}, got {last_frame!r}")
+        self.last_frame = last_frame
         self.motion = MotionMagnitude(backend=flow_backend, **(flow_options or {}))
         # One beamformer per SH order: the order of a call is read from the channel count.
         if audio_max_order < 1:

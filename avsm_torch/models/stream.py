@@ -5,6 +5,7 @@ from typing import Optional
 
 from torch import Tensor, nn
 
+from ..flow.motion import LAST_FRAME_OPTIONS
 from .avsm import AVSMOutput
 
 __all__ = ["AVSMStream"]
@@ -20,8 +21,9 @@ class AVSMStream:
     Args:
         model: an :class:`~avsm_torch.models.avsm.AVSMNet` (or a scripted one).
         last_frame: how the last frame of a sequence gets its motion map (ALGORITHM.md §1.6):
-            ``"reuse"`` (default) reuses the flow magnitude of t−1 → t; ``"zero"`` uses a zero
-            map (no motion). A one-frame sequence always gets zero motion.
+            ``"reuse"`` reuses the flow magnitude of t−1 → t; ``"zero"`` uses a zero map (no
+            motion). Default: the model's ``last_frame`` (YAML ``motion.last_frame``), else
+            ``"reuse"``. A one-frame sequence always gets zero motion.
 
     Example:
         >>> stream = AVSMStream(avsm_torch.create_model("avsm1"))
@@ -30,9 +32,11 @@ class AVSMStream:
         >>> last = stream.flush()
     """
 
-    def __init__(self, model: nn.Module, last_frame: str = "reuse") -> None:
-        if last_frame not in ("reuse", "zero"):
-            raise ValueError(f"last_frame: expected 'reuse' or 'zero', got {last_frame!r}")
+    def __init__(self, model: nn.Module, last_frame: Optional[str] = None) -> None:
+        if last_frame is None:
+            last_frame = str(getattr(model, "last_frame", "reuse"))
+        if last_frame not in LAST_FRAME_OPTIONS:
+            raise ValueError(f"last_frame: expected one of {LAST_FRAME_OPTIONS}, got {last_frame!r}")
         self.model = model
         self.last_frame = last_frame
         self._frame: Optional[Tensor] = None

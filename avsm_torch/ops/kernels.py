@@ -15,6 +15,7 @@ __all__ = [
     "cs_sigmas",
     "dog_kernel",
     "zero_crossing_radius",
+    "DEFAULT_R0",
     "gabor_kernel",
     "von_mises_kernel",
     "border_ownership_kernels",
@@ -60,6 +61,11 @@ def zero_crossing_radius(kernel: np.ndarray) -> int:
     raise ValueError("kernel: the centre row never changes sign, so R0 is undefined")
 
 
+#: R0 of the default DoG (:func:`dog_kernel` with its defaults): 2 pixels. A model derives its own
+#: R0 from its ``cs`` parameters (ProtoObjectCore.r0); this is the default of the stages that take one.
+DEFAULT_R0 = float(zero_crossing_radius(dog_kernel()))
+
+
 def gabor_kernel(
     theta: float, wavelength: float, sigma: float, gamma: float, phase: str = "even", nstds: float = 2.0
 ) -> np.ndarray:
@@ -90,7 +96,7 @@ def gabor_kernel(
     return g - g.mean()
 
 
-def von_mises_kernel(beta: float, r0: float = 2.0, kappa: float = 2.0, halfsize: int = 6) -> np.ndarray:
+def von_mises_kernel(beta: float, r0: float = DEFAULT_R0, kappa: float = DEFAULT_R0, halfsize: int = 6) -> np.ndarray:
     """Max-normalised von Mises side kernel V_β (§6.1), (2h+1)², rows running upward (dy = h - i)."""
     ax = np.arange(-halfsize, halfsize + 1, dtype=np.float64)
     dy, dx = np.meshgrid(-ax, ax, indexing="ij")
@@ -101,7 +107,7 @@ def von_mises_kernel(beta: float, r0: float = 2.0, kappa: float = 2.0, halfsize:
 
 
 def border_ownership_kernels(
-    orientations: Tuple[float, ...], r0: float = 2.0, kappa: float = 2.0, halfsize: int = 6
+    orientations: Tuple[float, ...], r0: float = DEFAULT_R0, kappa: float = DEFAULT_R0, halfsize: int = 6
 ) -> Tuple[np.ndarray, np.ndarray]:
     """Side kernels K⁺_o = V_{θo+π/2} and K⁻_o = V_{θo+3π/2}, each (n_orient, 2h+1, 2h+1)."""
     kp = np.stack([von_mises_kernel(t + math.pi / 2, r0, kappa, halfsize) for t in orientations])

@@ -80,7 +80,10 @@ class AVSMProposalStage(nn.Module):
         if (image_mean is None) != (image_std is None):
             raise ValueError("image_mean, image_std: expected both or neither, got one of them")
         if proposer is None:
-            proposer = ProtoObjectProposer(max_proposals=int(max_proposals))
+            if hasattr(model, "core"):  # the model's own R0, factor and collapse level
+                proposer = ProtoObjectProposer.for_model(model, max_proposals=int(max_proposals))
+            else:
+                proposer = ProtoObjectProposer(max_proposals=int(max_proposals))
         elif not isinstance(proposer, ProtoObjectProposer):
             raise TypeError(f"proposer: expected a ProtoObjectProposer, got {type(proposer).__name__}")
         proposer.max_proposals = int(max_proposals)

@@ -58,7 +58,7 @@ option makes the proposer's own neighbourhoods, boxes and NMS periodic.
 from __future__ import annotations
 
 import math
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import torch
 import torch.nn.functional as F
@@ -66,7 +66,8 @@ from torch import Tensor, nn
 from torchvision.ops import batched_nms
 
 from ..ops.normalization import lin_rescale
-from ..proto.pyramid import pyramid_sizes
+from ..ops.kernels import DEFAULT_R0
+from ..proto.pyramid import HALF_OCTAVE, pyramid_sizes
 
 __all__ = ["ProtoObjectProposer", "split_wrapped_boxes", "connected_components"]
 
@@ -183,9 +184,10 @@ class ProtoObjectProposer(nn.Module):
         peak_threshold: a grouping peak must reach this fraction of its level's maximum of Â (0.1).
         peak_levels: 1-based pyramid levels searched for peaks (default: all).
         radius_factor: proto-object radius in units of the level's annulus radius (calibrated 2.0).
-        r0: annulus radius R0 in pixels of a level (2).
-        factor: pyramid factor f (0.7071 half-octave; 0.5 full-octave).
+        r0: annulus radius R0 in pixels of a level (the default DoG's, 2).
+        factor: pyramid factor f (half-octave 0.7071 by default; 0.5 full-octave).
         collapse_level: pyramid level of the saliency map (8).
+        (:meth:`for_model` takes r0, factor and collapse_level from a model.)
         wrap: equirectangular panorama (circular columns; see the module notes).
         scale_tolerance: largest distance, in levels, between a peak's level and its scale (1.5).
         boundary_penalty: score factor of peaks whose scale is the finest level (0.1; 0 drops them).
@@ -218,8 +220,8 @@ class ProtoObjectProposer(nn.Module):
         peak_threshold: float = 0.1,
         peak_levels: Optional[Sequence[int]] = None,
         radius_factor: float = 2.0,
-        r0: float = 2.0,
-        factor: float = 0.7071,
+        r0: float = DEFAULT_R0,
+        factor: float = HALF_OCTAVE,
         collapse_level: int = 8,
         wrap: bool = False,
         scale_tolerance: float = 1.5,
@@ -265,6 +267,23 @@ class ProtoObjectProposer(nn.Module):
         self.wrap = bool(wrap)
         self.scale_tolerance = float(scale_tolerance)
         self.boundary_penalty = float(boundary_penalty)
+
+    @classmethod
+    def for_model(cls, model: nn.Module, **options: Any) -> "ProtoObjectProposer":
+        """A proposer with the geometry of a proto-object model: its R0, pyramid factor and collapse level.
+
+        Args:
+            model: a proto-object zoo model (eager or scripted), i.e. one with a ``core``
+                (:class:`~avsm_torch.proto.core.ProtoObjectCore`).
+            **options: the other arguments of :class:`ProtoObjectProposer` (they may also
+                override the geometry).
+        """
+        core = getattr(model, "core", None)
+        if core is None:
+            raise TypeError(f"model: expected a proto-object model (with a .core), got {type(model).__name__}")
+        geometry: Dict[str, Any] = dict(r0=core.r0, factor=core.pyramid.factor, collapse_level=core.merge.collapse_level)
+        geometry.update(options)
+        return cls(**geometry)
 
     # ------------------------------------------------------------------ checks
     def _check(self, saliency: Tensor, grouping: List[Tensor], image_size: List[int]) -> List[Tuple[int, int]]:

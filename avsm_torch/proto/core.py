@@ -19,7 +19,7 @@ from .grouping import Grouping
 from .level_bank import LevelFilterBank
 from .merge import AcrossScaleMerge
 from ..ops.normalization import cs_normalize, itti_normalize
-from .pyramid import ImagePyramid
+from .pyramid import HALF_OCTAVE, ImagePyramid
 
 __all__ = ["CHANNELS", "STATIC_CHANNELS", "SubChannelLayout", "ProtoObjectCore", "ProtoObjectMaps", "MAP_SLOTS", "layout_for"]
 
@@ -89,8 +89,8 @@ class ProtoObjectCore(nn.Module):
     Args:
         layout: a :class:`SubChannelLayout`.
         orientations_deg: edge / orientation angles (0, 45, 90, 135).
-        levels, factor: pyramid depth and factor (10, 0.7071; 0.5 for full octave).
-        resize_boundary, resize_variant: resampling options (mirror, matlab).
+        levels, factor: pyramid depth and factor (10, :data:`~avsm_torch.proto.pyramid.HALF_OCTAVE`).
+        resize_antialias, resize_boundary, resize_variant: the pyramid's resampling (True, mirror, matlab).
         cs_*: DoG parameters; edge_*: edge Gabor; ori_*: orientation-CS Gabor; gabor_nstds.
         norm_m: Itti range M (10).
         bo_*: border-ownership parameters; group_w_b: grouping inhibition; collapse_level (8).
@@ -105,7 +105,8 @@ class ProtoObjectCore(nn.Module):
         layout: SubChannelLayout,
         orientations_deg: Sequence[float] = (0.0, 45.0, 90.0, 135.0),
         levels: int = 10,
-        factor: float = 0.7071,
+        factor: float = HALF_OCTAVE,
+        resize_antialias: bool = True,
         resize_boundary: str = "mirror",
         resize_variant: str = "matlab",
         cs_zero_cross_radius: float = 2.0,
@@ -138,7 +139,7 @@ class ProtoObjectCore(nn.Module):
         if len(used) == 0:
             raise ValueError("layout: expected at least one sub-channel, got none")
         pos = {m: i for i, m in enumerate(used)}
-        self.pyramid = ImagePyramid(levels, factor, resize_boundary, resize_variant)
+        self.pyramid = ImagePyramid(levels, factor, resize_boundary, resize_variant, resize_antialias)
         self.cs = CentreSurround(
             [pos[m] for m in layout.dog_maps],
             pos[layout.ori_map] if n_ori > 0 else -1,

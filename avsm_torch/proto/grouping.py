@@ -20,7 +20,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from ..ops.kernels import border_ownership_kernels
+from ..ops.kernels import DEFAULT_R0, border_ownership_kernels
 from ..ops.spectral import SpectralCorrelator
 
 __all__ = ["Grouping"]
@@ -45,8 +45,8 @@ class Grouping(nn.Module):
     def __init__(
         self,
         orientations_deg: Sequence[float] = (0.0, 45.0, 90.0, 135.0),
-        r0: float = 2.0,
-        kappa: float = 2.0,
+        r0: float = DEFAULT_R0,
+        kappa: float = DEFAULT_R0,
         halfsize_factor: float = 3.0,
         w_b: float = 1.0,
         fft: str = "auto",

@@ -8,10 +8,15 @@ from torch import Tensor, nn
 
 from ..ops.resize import MatlabResize, resize_scaled, resize_to
 
-__all__ = ["pyramid_sizes", "level_of", "frame_scale", "to_frame", "ImagePyramid"]
+__all__ = ["HALF_OCTAVE", "FULL_OCTAVE", "pyramid_sizes", "level_of", "frame_scale", "to_frame", "ImagePyramid"]
+
+#: The half-octave factor, the reference's literal value (not 1/sqrt(2)); YAML ``pyramid.factor_half``.
+HALF_OCTAVE = 0.7071
+#: The full-octave factor; YAML ``pyramid.factor_full``.
+FULL_OCTAVE = 0.5
 
 
-def pyramid_sizes(height: int, width: int, levels: int = 10, factor: float = 0.7071) -> List[Tuple[int, int]]:
+def pyramid_sizes(height: int, width: int, levels: int = 10, factor: float = HALF_OCTAVE) -> List[Tuple[int, int]]:
     """Level sizes: H_{l+1} = ceil(factor · H_l) in float64 (level 1 = the input)."""
     sizes = [(int(height), int(width))]
     for _ in range(levels - 1):
@@ -20,14 +25,14 @@ def pyramid_sizes(height: int, width: int, levels: int = 10, factor: float = 0.7
     return sizes
 
 
-def level_of(frame_size: Tuple[int, int], map_size: Tuple[int, int], factor: float = 0.7071, levels: int = 16) -> Optional[int]:
+def level_of(frame_size: Tuple[int, int], map_size: Tuple[int, int], factor: float = HALF_OCTAVE, levels: int = 16) -> Optional[int]:
     """The 1-based level of the frame's pyramid whose size is ``map_size``, or None."""
     sizes = pyramid_sizes(int(frame_size[0]), int(frame_size[1]), levels, factor)
     want = (int(map_size[0]), int(map_size[1]))
     return sizes.index(want) + 1 if want in sizes else None
 
 
-def frame_scale(frame_size: Tuple[int, int], map_size: Tuple[int, int], factor: float = 0.7071) -> Tuple[float, float]:
+def frame_scale(frame_size: Tuple[int, int], map_size: Tuple[int, int], factor: float = HALF_OCTAVE) -> Tuple[float, float]:
     """Frame pixels per map pixel on each axis, (s_h, s_w): 1 / factor^(k−1) for level k of the
     frame's pyramid (map pixel centre i + ½ lies at frame coordinate s·(i + ½)); H/h, W/w for a
     map that is no level of it."""
@@ -41,7 +46,7 @@ def frame_scale(frame_size: Tuple[int, int], map_size: Tuple[int, int], factor: 
 def to_frame(
     x: Tensor,
     size: Tuple[int, int],
-    factor: float = 0.7071,
+    factor: float = HALF_OCTAVE,
     kernel: str = "cubic",
     frame_size: Optional[Tuple[int, int]] = None,
 ) -> Tensor:
@@ -57,7 +62,7 @@ def to_frame(
     Args:
         x: the map, (..., h, w) float.
         size: output grid (H', W').
-        factor: the pyramid's factor (0.7071).
+        factor: the pyramid's factor (:data:`HALF_OCTAVE`).
         kernel: "cubic" or "nearest".
         frame_size: the frame whose pyramid ``x`` belongs to, when the output grid is a
             rescaled view of it (e.g. a panel tile); default ``size``.
@@ -78,14 +83,21 @@ class ImagePyramid(nn.Module):
 
     Args:
         levels: number of levels (10).
-        factor: 0.7071 (half-octave, the literal value) or 0.5 (full-octave).
-        boundary, variant: resampling options of :class:`~avsm_torch.ops.resize.MatlabResize`.
+        factor: :data:`HALF_OCTAVE` (0.7071, the literal value) or :data:`FULL_OCTAVE` (0.5).
+        boundary, variant, antialias: resampling options of :class:`~avsm_torch.ops.resize.MatlabResize`.
 
     Shape:
         (B, C, H, W) -> list of ``levels`` tensors (B, C, H_l, W_l).
     """
 
-    def __init__(self, levels: int = 10, factor: float = 0.7071, boundary: str = "mirror", variant: str = "matlab") -> None:
+    def __init__(
+        self,
+        levels: int = 10,
+        factor: float = HALF_OCTAVE,
+        boundary: str = "mirror",
+        variant: str = "matlab",
+        antialias: bool = True,
+    ) -> None:
         super().__init__()
         if levels < 1:
             raise ValueError(f"levels: expected >= 1, got {levels}")
@@ -93,7 +105,7 @@ class ImagePyramid(nn.Module):
             raise ValueError(f"factor: expected 0 < factor < 1, got {factor}")
         self.levels = int(levels)
         self.factor = float(factor)
-        self.resize = MatlabResize(boundary=boundary, variant=variant)
+        self.resize = MatlabResize(boundary=boundary, variant=variant, antialias=bool(antialias))
 
     def forward(self, x: Tensor) -> List[Tensor]:
         out = [x]
