@@ -25,6 +25,7 @@ from avsm_torch.models.config import (
     flatten,
     lookup,
 )
+from avsm_torch.proposals import ProtoObjectProposer
 from avsm_torch.proto.core import ProtoObjectCore
 
 TABLES = {"russell2014": (Russell2014, RUSSELL_ARGS), "itti1998": None}
@@ -105,6 +106,8 @@ def test_values_reach_the_stages():
     assert m.core.pyramid.factor == 0.5
     assert m.yaw == 0.5 and m.last_frame == "zero" and AVSMStream(m).last_frame == "zero"
     assert AVSMStream(m, last_frame="reuse").last_frame == "reuse"
+    p = ProtoObjectProposer.for_model(m, max_proposals=5)
+    assert (p.r0, p.factor, p.collapse_level, p.max_proposals) == (3.0, 0.5, 8, 5)
     itti = avsm_torch.create_model("itti1998", num_iter=2)
     assert itti.iterative.num_iter == 2
 

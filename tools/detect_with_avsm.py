@@ -37,6 +37,7 @@ import avsm_torch  # noqa: E402
 from avsm_torch.io import VideoReader, read_frame_rgb, save_image_atomic  # noqa: E402
 from avsm_torch.ops.normalization import lin_rescale  # noqa: E402
 from avsm_torch.proposals import AVSMProposalStage, ProtoObjectProposer  # noqa: E402
+from avsm_torch.proto.pyramid import HALF_OCTAVE  # noqa: E402
 from avsm_torch.viz import heatmap  # noqa: E402
 
 PROPOSAL_RGB = (0, 220, 255)
@@ -97,7 +98,7 @@ def build_detector(arch: str, num_classes: int, min_size: int, max_size: int, we
     return det
 
 
-def exact_upsample(m: torch.Tensor, size: Tuple[int, int], level: int, factor: float = 0.7071, zoom: int = 1) -> np.ndarray:
+def exact_upsample(m: torch.Tensor, size: Tuple[int, int], level: int, factor: float = HALF_OCTAVE, zoom: int = 1) -> np.ndarray:
     """A level-``level`` map (h, w) on the (``zoom``-times enlarged) input grid.
 
     Input pixel centre x (continuous, pixel centres at i + 0.5) samples the map at u = x · f^(level-1):

@@ -1,9 +1,9 @@
 """What a frame pair and a flow field may be, and how frames become grey.
 
 Every motion backend takes frames ``(B, 3, H, W)`` (RGB) or ``(B, 1, H, W)`` (grey), either
-``uint8`` (0..255) or floating point in [0, 1] (:func:`check_flow_frame`), and returns flow ``(B, 2, H, W)``: channel 0 is
-u (pixels to the right), channel 1 is v (pixels down), in pixels per frame at the frame's
-resolution. The helpers here check those promises at the door and do the grey conversion, so the
+``uint8`` (0..255) or floating point in [0, 1] (:func:`check_flow_frame`), and returns flow
+``(B, 2, H, W)``: channel 0 is u (pixels to the right), channel 1 is v (pixels down), in pixels
+per frame at the frame's resolution. The helpers here check those promises at the door and do the grey conversion, so the
 estimators only ever see clean ``(B, 1, H, W)`` float tensors. :func:`to_unit_range` brings a float
 pair of any other range (the saliency models take "float, any range") into [0, 1] for them.
 """

@@ -23,6 +23,7 @@ from ..ops.resize import resize_to
 
 __all__ = ["AVSMOutput", "AVSMNet", "upsample_to_frame", "OUTPUTS"]
 
+
 class AVSMOutput(NamedTuple):
     """Output of :class:`AVSMNet`; every map is (B, 1, h, w) at the collapse level (8).
 
@@ -84,8 +85,6 @@ class AVSMNet(nn.Module):
         flow_backend: motion backend ("torch" default, scriptable; "opencv-dis",
             "opencv-farneback", "raft" run outside the graph).
         flow_options: extra keyword arguments of the motion backend.
-        last_frame: how :class:`~avsm_torch.models.stream.AVSMStream` gives the last frame of a
-            sequence its motion by default: "reuse" (the flow t−1 → t) or "zero".
         audio_fs: sample rate of the audio frames (44100).
         audio_band: beamforming band in Hz ((300, 6500)).
         audio_beam: "pwd" (default), "maxre" or "cardioid".
@@ -102,6 +101,8 @@ class AVSMNet(nn.Module):
         yaw, azimuth_direction, mercator_lat_top: panorama registration (AUDIO.md §7).
         frame_size: (H, W) to prebuild the sphere→frame warp (needed under TorchScript); in
             eager mode warps are built and cached for each new frame size.
+        last_frame: how :class:`~avsm_torch.models.stream.AVSMStream` gives the last frame of a
+            sequence its motion by default: "reuse" (the flow t−1 → t) or "zero".
         **core: parameters of :class:`~avsm_torch.proto.core.ProtoObjectCore`.
 
     Shape:
@@ -131,7 +132,6 @@ class AVSMNet(nn.Module):
         lum_mask_frac: float = 0.1,
         flow_backend: str = "torch",
         flow_options: Optional[Dict[str, object]] = None,
-        last_frame: str = "reuse",
         audio_fs: float = 44100.0,
         audio_band: Tuple[float, float] = (300.0, 6500.0),
         audio_beam: str = "pwd",
@@ -147,6 +147,7 @@ class AVSMNet(nn.Module):
         azimuth_direction: str = "left",
         mercator_lat_top: Optional[float] = None,
         frame_size: Optional[Tuple[int, int]] = None,
+        last_frame: str = "reuse",
         **core,
     ) -> None:
         super().__init__()

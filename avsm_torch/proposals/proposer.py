@@ -176,6 +176,8 @@ def split_wrapped_boxes(boxes: Tensor, width: float) -> Tuple[Tensor, Tensor]:
 class ProtoObjectProposer(nn.Module):
     """Proposals (boxes, scores, scales) from a proto-object model's grouping pyramid and saliency.
 
+    :meth:`for_model` builds one with a model's own R0, pyramid factor and collapse level.
+
     Args:
         max_proposals: at most this many boxes per image after NMS (highest scores first).
         iou_threshold: NMS overlap threshold (0.5).
@@ -187,7 +189,6 @@ class ProtoObjectProposer(nn.Module):
         r0: annulus radius R0 in pixels of a level (the default DoG's, 2).
         factor: pyramid factor f (half-octave 0.7071 by default; 0.5 full-octave).
         collapse_level: pyramid level of the saliency map (8).
-        (:meth:`for_model` takes r0, factor and collapse_level from a model.)
         wrap: equirectangular panorama (circular columns; see the module notes).
         scale_tolerance: largest distance, in levels, between a peak's level and its scale (1.5).
         boundary_penalty: score factor of peaks whose scale is the finest level (0.1; 0 drops them).

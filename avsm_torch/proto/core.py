@@ -90,7 +90,7 @@ class ProtoObjectCore(nn.Module):
         layout: a :class:`SubChannelLayout`.
         orientations_deg: edge / orientation angles (0, 45, 90, 135).
         levels, factor: pyramid depth and factor (10, :data:`~avsm_torch.proto.pyramid.HALF_OCTAVE`).
-        resize_antialias, resize_boundary, resize_variant: the pyramid's resampling (True, mirror, matlab).
+        resize_boundary, resize_variant, resize_antialias: the pyramid's resampling (mirror, matlab, True).
         cs_*: DoG parameters; edge_*: edge Gabor; ori_*: orientation-CS Gabor; gabor_nstds.
         norm_m: Itti range M (10).
         bo_*: border-ownership parameters; group_w_b: grouping inhibition; collapse_level (8).
@@ -106,9 +106,9 @@ class ProtoObjectCore(nn.Module):
         orientations_deg: Sequence[float] = (0.0, 45.0, 90.0, 135.0),
         levels: int = 10,
         factor: float = HALF_OCTAVE,
-        resize_antialias: bool = True,
         resize_boundary: str = "mirror",
         resize_variant: str = "matlab",
+        resize_antialias: bool = True,
         cs_zero_cross_radius: float = 2.0,
         cs_surround_ratio: float = 3.0,
         cs_halfsize_factor: float = 3.0,
