@@ -14,15 +14,14 @@ from torch import Tensor, nn
 
 from ..audio import ArrayGeometry, AudioBeamformer, SphereToImage, SphericalArrayEncoder
 from ..proto.features import FeatureExtractor, check_frame
-from .fusion import ALL_CHANNELS, SeedFusion
-from ..flow.motion import MotionMagnitude
-from ..proto.core import ProtoObjectCore, layout_for
-from ..proto.pyramid import to_frame
+from .fusion import OUTPUTS, VISUAL, SeedFusion
+from ..flow.frames import to_unit_range
+from ..flow.motion import LAST_FRAME_OPTIONS, MotionMagnitude
+from ..proto.core import CHANNELS, ProtoObjectCore, layout_for
+from ..proto.pyramid import HALF_OCTAVE, to_frame
 from ..ops.resize import resize_to
 
 __all__ = ["AVSMOutput", "AVSMNet", "upsample_to_frame", "OUTPUTS"]
-
-OUTPUTS = ("vsm", "asm", "avsm1", "avsm2", "avsm3")
 
 
 class AVSMOutput(NamedTuple):
@@ -50,7 +49,7 @@ class AVSMOutput(NamedTuple):
 
 
 def upsample_to_frame(
-    m: Tensor, size: Tuple[int, int], clip: bool = True, registration: str = "pyramid", factor: float = 0.7071
+    m: Tensor, size: Tuple[int, int], clip: bool = True, registration: str = "pyramid", factor: float = HALF_OCTAVE
 ) -> Tensor:
     """Upsample a level-8 map (B, 1, h, w) to the frame size ``(H, W)`` (MATLAB-exact cubic).
 
@@ -102,10 +101,14 @@ class AVSMNet(nn.Module):
         yaw, azimuth_direction, mercator_lat_top: panorama registration (AUDIO.md §7).
         frame_size: (H, W) to prebuild the sphere→frame warp (needed under TorchScript); in
             eager mode warps are built and cached for each new frame size.
+        last_frame: how :class:`~avsm_torch.models.stream.AVSMStream` gives the last frame of a
+            sequence its motion by default: "reuse" (the flow t−1 → t) or "zero".
         **core: parameters of :class:`~avsm_torch.proto.core.ProtoObjectCore`.
 
     Shape:
-        - frame, next_frame: (B, 3, H, W) float (any range) or uint8.
+        - frame, next_frame: (B, 3, H, W) float (any range) or uint8. The features normalise each
+          frame by its own min-max; the motion backend gets the pair as it is when it is uint8 or
+          in [0, 1], and otherwise mapped jointly to [0, 1] (:func:`~avsm_torch.flow.frames.to_unit_range`).
         - flow: (B, 2, H, W) optical flow (pixels), instead of ``next_frame``.
         - motion_map: (B, 1, H, W) ready flow magnitude, instead of either.
         - No motion input: the motion map is zero (a still frame); no audio input: the
@@ -117,7 +120,7 @@ class AVSMNet(nn.Module):
 
     def __init__(
         self,
-        channels: Sequence[str] = ALL_CHANNELS,
+        channels: Sequence[str] = CHANNELS,
         output: str = "avsm1",
         vsm_weights: Optional[Dict[str, float]] = None,
         avsm1_weights: Optional[Dict[str, float]] = None,
@@ -144,12 +147,13 @@ class AVSMNet(nn.Module):
         azimuth_direction: str = "left",
         mercator_lat_top: Optional[float] = None,
         frame_size: Optional[Tuple[int, int]] = None,
+        last_frame: str = "reuse",
         **core,
     ) -> None:
         super().__init__()
         channels = tuple(channels)
-        if len(channels) == 0 or any(c not in ALL_CHANNELS for c in channels):
-            raise ValueError(f"channels: expected a non-empty subset of {ALL_CHANNELS}, got {channels}")
+        if len(channels) == 0 or any(c not in CHANNELS for c in channels):
+            raise ValueError(f"channels: expected a non-empty subset of {CHANNELS}, got {channels}")
         if len(set(channels)) != len(channels):
             raise ValueError(f"channels: expected distinct names, got {channels}")
         if output not in OUTPUTS:
@@ -161,8 +165,8 @@ class AVSMNet(nn.Module):
         self.core = ProtoObjectCore(layout, **core)
         self.fusion = SeedFusion(
             self.channels,
-            vsm_weights if vsm_weights is not None else {c: 0.25 for c in ("intensity", "color", "orientation", "motion")},
-            avsm1_weights if avsm1_weights is not None else {c: 0.2 for c in ALL_CHANNELS},
+            vsm_weights if vsm_weights is not None else {c: 0.25 for c in VISUAL},
+            avsm1_weights if avsm1_weights is not None else {c: 0.2 for c in CHANNELS},
             avsm2_weights if avsm2_weights is not None else {"vsm": 0.5, "audio": 0.5},
             avsm3_rescale,
             final_rescale,
@@ -173,6 +177,9 @@ class AVSMNet(nn.Module):
         self.use_motion = "motion" in channels
         self.use_audio = "audio" in channels
         self.flow_backend = flow_backend
+        if last_frame not in LAST_FRAME_OPTIONS:
+            raise ValueError(f"last_frame: expected one of {LAST_FRAME_OPTIONS}, got {last_frame!r}")
+        self.last_frame = last_frame
         self.motion = MotionMagnitude(backend=flow_backend, **(flow_options or {}))
         # One beamformer per SH order: the order of a call is read from the channel count.
         if audio_max_order < 1:
@@ -312,6 +319,7 @@ class AVSMNet(nn.Module):
                 raise ValueError(
                     "next_frame: expected the frame's shape " + str(list(frame.shape)) + ", got " + str(list(next_frame.shape))
                 )
+            frame, next_frame = to_unit_range(frame, next_frame)  # the backends take [0, 1] floats or uint8
             return self.motion(frame, next_frame=next_frame).to(dtype)
         return torch.zeros(b, 1, h, w, dtype=dtype, device=frame.device)
 

@@ -10,6 +10,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import torch
 from torch import Tensor, nn
 
+from ..flow.motion import LAST_FRAME_OPTIONS
 from .avsm import AVSMOutput
 
 __all__ = ["AVSMStream", "BatchedAVSMStream"]
@@ -64,7 +65,7 @@ class BatchedAVSMStream:
 
     Args:
         model: an :class:`~avsm_torch.models.avsm.AVSMNet` (or a scripted one).
-        last_frame: ``"reuse"`` (default) or ``"zero"``, as for :class:`AVSMStream`.
+        last_frame: ``"reuse"`` or ``"zero"``, as for :class:`AVSMStream` (default: the model's).
         batch: frames per model call (>= 1).
 
     Example:
@@ -75,9 +76,11 @@ class BatchedAVSMStream:
         >>> outs += stream.flush()
     """
 
-    def __init__(self, model: nn.Module, last_frame: str = "reuse", batch: int = 1) -> None:
-        if last_frame not in ("reuse", "zero"):
-            raise ValueError(f"last_frame: expected 'reuse' or 'zero', got {last_frame!r}")
+    def __init__(self, model: nn.Module, last_frame: Optional[str] = None, batch: int = 1) -> None:
+        if last_frame is None:
+            last_frame = str(getattr(model, "last_frame", "reuse"))
+        if last_frame not in LAST_FRAME_OPTIONS:
+            raise ValueError(f"last_frame: expected one of {LAST_FRAME_OPTIONS}, got {last_frame!r}")
         if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
             raise ValueError(f"batch: expected an integer >= 1, got {batch!r}")
         self.model = model
@@ -139,8 +142,9 @@ class AVSMStream:
     Args:
         model: an :class:`~avsm_torch.models.avsm.AVSMNet` (or a scripted one).
         last_frame: how the last frame of a sequence gets its motion map (ALGORITHM.md §1.6):
-            ``"reuse"`` (default) reuses the flow magnitude of t−1 → t; ``"zero"`` uses a zero
-            map (no motion). A one-frame sequence always gets zero motion.
+            ``"reuse"`` reuses the flow magnitude of t−1 → t; ``"zero"`` uses a zero map (no
+            motion). Default: the model's ``last_frame`` (YAML ``motion.last_frame``), else
+            ``"reuse"``. A one-frame sequence always gets zero motion.
 
     Example:
         >>> stream = AVSMStream(avsm_torch.create_model("avsm1"))
@@ -149,7 +153,7 @@ class AVSMStream:
         >>> last = stream.flush()
     """
 
-    def __init__(self, model: nn.Module, last_frame: str = "reuse") -> None:
+    def __init__(self, model: nn.Module, last_frame: Optional[str] = None) -> None:
         self._stream = BatchedAVSMStream(model, last_frame, batch=1)
 
     @property

@@ -21,6 +21,8 @@ from typing import Any, Callable, Dict, Iterator, List, Mapping, Optional, Seque
 
 import numpy as np
 
+from ..models.fusion import OUTPUTS
+from ..proto.core import CHANNELS  # the conspicuity maps' names, also accepted by ``maps``
 from .audio_input import AudioInput, open_audio
 from .errors import PipelineError, UsageError, one_line, reword
 from .memory import rss_mb
@@ -39,10 +41,8 @@ __all__ = [
 
 #: Zoo models :func:`run_video` accepts (AVSMNet configurations).
 AV_MODELS = ("avsm1", "avsm2", "avsm3", "vsm", "asm")
-#: The fusion maps (all in [0, 1]).
-MAP_NAMES = ("vsm", "asm", "avsm1", "avsm2", "avsm3")
-#: Channel names of the conspicuity maps (also accepted by ``maps``).
-CHANNELS = ("intensity", "color", "orientation", "motion", "audio")
+#: The fusion maps (all in [0, 1]): :data:`avsm_torch.models.fusion.OUTPUTS`.
+MAP_NAMES = OUTPUTS
 #: Panel tiles after the frame: label, map.
 PANEL_TILES = (
     ("I intensity", "intensity"),
@@ -174,10 +174,8 @@ class _VideoRun:
         if settings.proposals:
             from ..proposals.proposer import ProtoObjectProposer
 
-            pyr = self.cfg["pyramid"]
-            factor = float(pyr["factor_half"] if pyr["mode"] == "half" else pyr["factor_full"])
-            self.proposer = ProtoObjectProposer(max_proposals=20, collapse_level=int(self.cfg["merge"]["collapse_level"]),
-                                                factor=factor, wrap=True)
+            # the model's own R0, pyramid factor and collapse level
+            self.proposer = ProtoObjectProposer.for_model(self.net, max_proposals=20, wrap=True)
         self.t_build = time.perf_counter() - t0
         self.size = tuple(reader.size)
         w = self.size[1]

@@ -19,7 +19,7 @@ from .grouping import Grouping
 from .level_bank import LevelFilterBank
 from .merge import AcrossScaleMerge
 from ..ops.normalization import cs_normalize, itti_normalize
-from .pyramid import ImagePyramid
+from .pyramid import HALF_OCTAVE, ImagePyramid
 
 #: Working-set bound of one border-ownership + grouping pass over a group of sub-channels (bytes).
 CHUNK_BYTES = 3 * 2**30
@@ -27,7 +27,7 @@ CHUNK_BYTES = 3 * 2**30
 #: level's accumulated side products, BO responses and grouping temporaries), measured.
 WORKING_FLOATS = 60
 
-__all__ = ["SubChannelLayout", "ProtoObjectCore", "ProtoObjectMaps", "MAP_SLOTS", "layout_for"]
+__all__ = ["CHANNELS", "STATIC_CHANNELS", "SubChannelLayout", "ProtoObjectCore", "ProtoObjectMaps", "MAP_SLOTS", "layout_for"]
 
 
 class SubChannelLayout(NamedTuple):
@@ -47,6 +47,11 @@ class SubChannelLayout(NamedTuple):
     ori_channel: int
     n_channels: int
 
+
+#: Channel names of the zoo's models, in the seed paper's order I, C, O, M, A.
+CHANNELS = ("intensity", "color", "orientation", "motion", "audio")
+#: The static channels of Russell et al. (2014): I, C, O.
+STATIC_CHANNELS = CHANNELS[:3]
 
 # Input-map slots of the zoo's models: 0 = I, 1..4 = RG, GR, BY, YB, 5 = motion, 6 = audio.
 MAP_SLOTS = {"intensity": [0], "color": [1, 2, 3, 4], "motion": [5], "audio": [6]}
@@ -68,7 +73,7 @@ def layout_for(channels: Sequence[str]) -> SubChannelLayout:
             dog_maps.extend(MAP_SLOTS[c])
             dog_channels.extend([i] * len(MAP_SLOTS[c]))
         else:
-            raise ValueError(f"channels: unknown channel {c!r}; expected names from {sorted(MAP_SLOTS) + ['orientation']}")
+            raise ValueError(f"channels: unknown channel {c!r}; expected names from {CHANNELS}")
     return SubChannelLayout(dog_maps, dog_channels, 0 if ori_channel >= 0 else -1, ori_channel, len(channels))
 
 
@@ -90,8 +95,8 @@ class ProtoObjectCore(nn.Module):
     Args:
         layout: a :class:`SubChannelLayout`.
         orientations_deg: edge / orientation angles (0, 45, 90, 135).
-        levels, factor: pyramid depth and factor (10, 0.7071; 0.5 for full octave).
-        resize_boundary, resize_variant: resampling options (mirror, matlab).
+        levels, factor: pyramid depth and factor (10, :data:`~avsm_torch.proto.pyramid.HALF_OCTAVE`).
+        resize_boundary, resize_variant, resize_antialias: the pyramid's resampling (mirror, matlab, True).
         cs_*: DoG parameters; edge_*: edge Gabor; ori_*: orientation-CS Gabor; gabor_nstds.
         norm_m: Itti range M (10).
         bo_*: border-ownership parameters; group_w_b: grouping inhibition; collapse_level (8).
@@ -106,9 +111,10 @@ class ProtoObjectCore(nn.Module):
         layout: SubChannelLayout,
         orientations_deg: Sequence[float] = (0.0, 45.0, 90.0, 135.0),
         levels: int = 10,
-        factor: float = 0.7071,
+        factor: float = HALF_OCTAVE,
         resize_boundary: str = "mirror",
         resize_variant: str = "matlab",
+        resize_antialias: bool = True,
         cs_zero_cross_radius: float = 2.0,
         cs_surround_ratio: float = 3.0,
         cs_halfsize_factor: float = 3.0,
@@ -139,7 +145,7 @@ class ProtoObjectCore(nn.Module):
         if len(used) == 0:
             raise ValueError("layout: expected at least one sub-channel, got none")
         pos = {m: i for i, m in enumerate(used)}
-        self.pyramid = ImagePyramid(levels, factor, resize_boundary, resize_variant)
+        self.pyramid = ImagePyramid(levels, factor, resize_boundary, resize_variant, resize_antialias)
         self.cs = CentreSurround(
             [pos[m] for m in layout.dog_maps],
             pos[layout.ori_map] if n_ori > 0 else -1,
