@@ -12,6 +12,8 @@ plain call lacks, measured on a 2-core x86 CPU:
   19×19 bank on five 1411×1411 planes). Here the output is computed in bands of rows (and
   chunks of the batch) whose buffer stays under ``max_buffer_bytes``, so memory is O(pixels).
   Each output value is the same dot product as in the untiled call.
+- **Large float32 outputs are computed in batch chunks** of at most ``max_buffer_bytes``, so the
+  channels-last result and its NCHW copy exist for one chunk at a time, not for the whole batch.
 
 Elsewhere (CUDA, other dtypes) it is ``F.conv2d`` as it is.
 """
@@ -79,11 +81,20 @@ def correlate2d(
             x = F.pad(x, [padding, padding, padding, padding])
         return _tiled(x, w, groups, max_buffer_bytes)
     if x.dtype in (torch.float32, torch.float16, torch.bfloat16):
-        y = F.conv2d(
-            x.contiguous(memory_format=torch.channels_last),
-            w.contiguous(memory_format=torch.channels_last),
-            padding=padding,
-            groups=groups,
-        )
-        return y.contiguous()
+        wc = w.contiguous(memory_format=torch.channels_last)
+        n = x.shape[0]
+        ho = x.shape[2] + 2 * padding - w.shape[2] + 1
+        wo = x.shape[3] + 2 * padding - w.shape[3] + 1
+        per_item = w.shape[0] * ho * wo * x.element_size()
+        chunk = max(1, min(n, max_buffer_bytes // max(per_item, 1)))
+        if chunk >= n:
+            y = F.conv2d(x.contiguous(memory_format=torch.channels_last), wc, padding=padding, groups=groups)
+            return y.contiguous()
+        # large outputs: batch chunks, so that the channels-last result and its NCHW copy
+        # never both exist for the whole batch
+        out = torch.empty(n, w.shape[0], ho, wo, dtype=x.dtype, device=x.device)
+        for i in range(0, n, chunk):
+            xi = x[i : i + chunk].contiguous(memory_format=torch.channels_last)
+            out[i : i + chunk] = F.conv2d(xi, wc, padding=padding, groups=groups)
+        return out
     return F.conv2d(x, w, padding=padding, groups=groups)

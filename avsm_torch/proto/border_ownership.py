@@ -127,21 +127,15 @@ class BorderOwnership(nn.Module):
                 c = self.resize._index(wl, wk, float(wk) / float(wl), like)
                 cols.append((r.view(-1, 1) * wl + c.view(1, -1)).reshape(-1) + offset)
                 offset += hl * wl
-            self._cache[key] = torch.stack(cols, 1)
-        return self._cache[key]
-
-    def _bag_weights(self, idx: Tensor, k: int, levels: int, table: Tensor) -> Tensor:
-        """Weights base^(l-1) of each bag entry, shaped like ``idx`` (cached per shape and dtype)."""
-        key = "w" + str(k) + "_" + str(levels) + "_" + str(idx.shape[0]) + str(table.dtype) + str(table.device)
-        if key not in self._cache:
-            w = torch.tensor([self.base**l for l in range(k, levels)], dtype=table.dtype, device=table.device)
-            self._cache[key] = w.expand(idx.shape[0], levels - k).contiguous()
+            idx = torch.stack(cols, 1)
+            self._cache[key] = idx.int() if offset < 2**31 else idx  # half the memory of int64
         return self._cache[key]
 
     def side_table(self, light: List[Tensor], dark: List[Tensor]) -> SideTable:
-        """Side products V^l of every level, as one pixel table (a row per pixel of every level,
-        in level order; a column per plane). Each level's products are computed and written
-        into the table in turn, so only one level's worth exists outside it at a time."""
+        """Weighted side products base^(l-1) · V^l of every level, as one pixel table (a row per
+        pixel of every level, in level order; a column per plane). Each level's products are
+        computed and written into the table in turn, so only one level's worth exists outside
+        it at a time."""
         levels = len(light)
         lead = [int(d) for d in light[0].shape[:-2]]
         planes = lead[0] * lead[1] * self.weight.shape[0]
@@ -155,15 +149,16 @@ class BorderOwnership(nn.Module):
             with torch.autograd.profiler.record_function("avsm.bo.side_activity"):
                 v = self.side_activity(light[l], dark[l])
             n_px = sizes[l][0] * sizes[l][1]
-            table[offset : offset + n_px].copy_(v.reshape(planes, n_px).t())  # autograd-safe (CopySlices)
+            # written already weighted by base^(l-1) (autograd-safe: CopySlices)
+            table[offset : offset + n_px].copy_(v.reshape(planes, n_px).t()).mul_(self.base**l)
             offset += n_px
         return SideTable(table, sizes, lead + [int(self.weight.shape[0])])
 
     def cross_scale(self, side: SideTable, k: int) -> Tensor:
         """Ṽ^k = Σ_{l>=k} base^(l-1) · Z_nn(V^l; size_k), (B, S, P, H_k, W_k).
 
-        Each target pixel is a weighted bag of the table rows its nearest neighbours occupy on
-        the levels l >= k: one ``embedding_bag`` per target level, summed in level order.
+        Each target pixel is the sum (a bag) of the weighted table rows its nearest neighbours
+        occupy on the levels l >= k: one ``embedding_bag`` per target level, in level order.
         """
         sizes = side.sizes
         levels = len(sizes)
@@ -171,9 +166,9 @@ class BorderOwnership(nn.Module):
         shape = side.lead + sizes[k]
         if k == levels - 1:
             n_px = sizes[k][0] * sizes[k][1]
-            return (table[table.shape[0] - n_px :].t() * (self.base**k)).reshape(shape)
+            return table[table.shape[0] - n_px :].t().reshape(shape)
         idx = self._bag_index(sizes, k, table.device)
-        acc = F.embedding_bag(idx, table, mode="sum", per_sample_weights=self._bag_weights(idx, k, levels, table))
+        acc = F.embedding_bag(idx, table, mode="sum")
         return acc.t().reshape(shape)
 
     def responses(self, acc: Tensor, edge: Tensor) -> Tuple[Tensor, Tensor]:

@@ -198,30 +198,35 @@ class ProtoObjectCore(nn.Module):
             pyr = self.pyramid(maps)
         # Level by level, each intermediate is dropped as soon as the next stage has used it.
         released = torch.empty(0, dtype=maps.dtype, device=maps.device)  # takes a freed slot's place
-        light: List[Tensor] = []
-        dark: List[Tensor] = []
+        cs: List[Tensor] = []
         edges: List[Tensor] = []
         for i in range(len(pyr)):
             with torch.autograd.profiler.record_function("avsm.cs_and_edges"):
                 s, c = self.level_bank(pyr[i])
             pyr[i] = released
-            with torch.autograd.profiler.record_function("avsm.cs_normalization"):
-                lt, dk = cs_normalize(s, self.norm_m)
-            light.append(lt)
-            dark.append(dk)
+            cs.append(s)
             edges.append(c)  # per input map; sub-channels share their map's edges
         per_level: List[Tensor] = []
-        for lt in light:
-            per_level.append(torch.zeros(lt.shape[0], self.n_channels, lt.shape[2], lt.shape[3], dtype=lt.dtype, device=lt.device))
+        for s in cs:
+            per_level.append(torch.zeros(s.shape[0], self.n_channels, s.shape[2], s.shape[3], dtype=s.dtype, device=s.device))
         # From here on every sub-channel is independent of the others, so on large frames they
         # run in groups whose working set (the cross-scale side table and one level's border
         # ownership and grouping) fits in ``chunk_bytes``; on ordinary frames in one group.
-        n_sub = light[0].shape[1]
-        step = self.subchannels_per_pass(light[0])
+        n_sub = cs[0].shape[1]
+        step = self.subchannels_per_pass(cs[0])
         for s0 in range(0, n_sub, step):
             s1 = min(n_sub, s0 + step)
+            light: List[Tensor] = []
+            dark: List[Tensor] = []
+            for s in cs:
+                with torch.autograd.profiler.record_function("avsm.cs_normalization"):
+                    lt, dk = cs_normalize(s[:, s0:s1], self.norm_m)  # per sub-channel
+                light.append(lt)
+                dark.append(dk)
             with torch.autograd.profiler.record_function("avsm.border_ownership"):
-                side = self.bo.side_table([t[:, s0:s1] for t in light], [t[:, s0:s1] for t in dark])
+                side = self.bo.side_table(light, dark)
+            light.clear()
+            dark.clear()
             source = self.sub_source[s0:s1]
             channel = self.sub_channel[s0:s1]
             for k in range(len(edges)):
@@ -232,8 +237,7 @@ class ProtoObjectCore(nn.Module):
                 with torch.autograd.profiler.record_function("avsm.normalization"):
                     g = itti_normalize(g, self.norm_m)
                     per_level[k] = per_level[k].index_add(1, channel, g)
-        light.clear()
-        dark.clear()
+        cs.clear()
         edges.clear()
         with torch.autograd.profiler.record_function("avsm.merge"):
             cm = self.merge(per_level)
