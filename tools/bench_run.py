@@ -24,8 +24,9 @@ SECONDS = 0.8  # 8 analysis frames at 10 frames/s
 PARTS = ("decode", "audio_read", "model", "proposals", "render", "encode")
 
 
-def run(threads: int = 2) -> None:
-    """Print ``avsm run`` end-to-end frames/s and the share of each part (``threads`` torch threads)."""
+def run(threads: int = 2, with_baseline: bool = True) -> None:
+    """Print ``avsm run`` end-to-end frames/s and the share of each part (``threads`` torch threads),
+    then the same figure for the code before the speed work (:func:`baseline`)."""
     import torch
 
     from avsm_torch.synthetic.av_scene import make_av_demo
@@ -90,8 +91,28 @@ def _model_stages(demo) -> dict:
         if ev.key in names:
             out[names[ev.key]] += ev.cpu_time_total / 1e6
     out["proto-object core"] = max(0.0, wall - sum(out.values()))
+    if with_baseline:
+        baseline(threads=threads)
     return out
 
 
+def baseline(rev: str = "21736d4", threads: int = 2) -> None:
+    """Run this benchmark as git revision ``rev`` had it (a temporary worktree, its own code) and
+    print its end-to-end line, so that both figures come from one run on one machine state."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory(prefix="avsm-bench-run-") as tmp:
+        tree = Path(tmp) / "baseline"
+        subprocess.run(["git", "-C", str(root), "worktree", "add", "--detach", "--quiet", str(tree), rev], check=True)
+        try:
+            res = subprocess.run([sys.executable, str(tree / "tools" / "bench_run.py"), str(threads)],
+                                 capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(tree)))
+        finally:
+            subprocess.run(["git", "-C", str(root), "worktree", "remove", "--force", str(tree)], check=False)
+    lines = [ln for ln in res.stdout.splitlines() if "end-to-end loop" in ln]
+    print(f"  baseline {rev}: " + (lines[0].strip() if lines else "failed: " + (res.stderr.strip().splitlines() or ["?"])[-1]))
+
+
 if __name__ == "__main__":
-    run(int(sys.argv[1]) if len(sys.argv) > 1 else 2)
+    run(int(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1].isdigit() else 2, with_baseline="--no-baseline" not in sys.argv)
