@@ -59,6 +59,8 @@ def run(threads: int = 2, with_baseline: bool = True) -> None:
         f"{k} {100 * v / total:.1f} %" for k, v in stages.items()))
     print(f"  one-off: build model {tm['build_model']:.2f} s, open inputs {tm['open_inputs']:.2f} s, "
           f"timeline+summary+commit {tm['finish']:.2f} s; (scene synthesis {t_gen:.1f} s, not part of avsm run)")
+    if with_baseline:
+        baseline(threads=threads)
 
 
 def _model_stages(demo) -> dict:
@@ -91,8 +93,6 @@ def _model_stages(demo) -> dict:
         if ev.key in names:
             out[names[ev.key]] += ev.cpu_time_total / 1e6
     out["proto-object core"] = max(0.0, wall - sum(out.values()))
-    if with_baseline:
-        baseline(threads=threads)
     return out
 
 
