@@ -19,8 +19,6 @@ Elsewhere (CUDA, other dtypes) it is ``F.conv2d`` as it is.
 """
 from __future__ import annotations
 
-from typing import List
-
 import torch
 import torch.nn.functional as F
 from torch import Tensor
@@ -40,17 +38,14 @@ def _tiled(x: Tensor, weight: Tensor, groups: int, max_buffer_bytes: int) -> Ten
     rows = max(1, max_buffer_bytes // max(per_row, 1))
     if rows >= ho * n:
         return F.conv2d(x, weight, groups=groups)
+    # whole planes in batch chunks where a plane fits the buffer, else one plane in row bands
     chunk = max(1, min(n, rows // max(ho, 1)))
-    if chunk > 1 or rows >= ho:
-        parts: List[Tensor] = []
-        for i in range(0, n, chunk):
-            parts.append(F.conv2d(x[i : i + chunk], weight, groups=groups))
-        return torch.cat(parts, 0)
+    band = ho if rows >= ho else rows
     out = torch.empty(n, weight.shape[0], ho, wo, dtype=x.dtype, device=x.device)
-    for i in range(n):
-        for r in range(0, ho, rows):
-            r1 = min(ho, r + rows)
-            out[i : i + 1, :, r:r1] = F.conv2d(x[i : i + 1, :, r : r1 + kh - 1], weight, groups=groups)
+    for i in range(0, n, chunk):
+        for r in range(0, ho, band):
+            r1 = min(ho, r + band)
+            out[i : i + chunk, :, r:r1] = F.conv2d(x[i : i + chunk, :, r : r1 + kh - 1], weight, groups=groups)
     return out
 
 

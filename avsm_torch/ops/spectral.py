@@ -81,22 +81,19 @@ class SpectralCorrelator(nn.Module):
     def same_embedded(self, x: Tensor, h: int, w: int) -> Tensor:
         """:meth:`same` of (h, w) planes held in the top-left corner of a zero buffer
         (N, C, fh, fw) of the size :meth:`same_size` gives (no padded copy is made)."""
-        fh, fw = x.shape[-2], x.shape[-1]
-        spec = torch.fft.rfft2(x)
-        acc = (spec * self._centred_spectrum(fh, fw, x)).sum(dim=1)
-        y = torch.fft.irfft2(acc, s=[fh, fw])
-        return y[..., :h, :w]
+        return self._same_from_spectrum(torch.fft.rfft2(x), x.shape[-2], x.shape[-1], h, w, x)
 
     @torch.jit.export
     def same(self, x: Tensor) -> Tensor:
         """Σ_c X_c ⋆ K_c of unpadded planes (N, C, H, W) zero-padded by (kh//2, kw//2): (N, H, W)."""
         h, w = x.shape[-2], x.shape[-1]
-        fh = smooth_size(h + self.kh // 2)
-        fw = smooth_size(w + self.kw // 2)
-        spec = torch.fft.rfft2(x, s=[fh, fw])
+        fh, fw = self.same_size(h, w)
+        return self._same_from_spectrum(torch.fft.rfft2(x, s=[fh, fw]), fh, fw, h, w, x)
+
+    def _same_from_spectrum(self, spec: Tensor, fh: int, fw: int, h: int, w: int, x: Tensor) -> Tensor:
+        """Σ_c of the planes' spectra times the centred kernel spectra, back to (N, h, w)."""
         acc = (spec * self._centred_spectrum(fh, fw, x)).sum(dim=1)
-        y = torch.fft.irfft2(acc, s=[fh, fw])
-        return y[..., :h, :w]
+        return torch.fft.irfft2(acc, s=[fh, fw])[..., :h, :w]
 
     def forward(self, x: Tensor) -> Tensor:
         hp, wp = x.shape[-2], x.shape[-1]
