@@ -322,6 +322,66 @@ def test_spectral_same_mode_equals_zero_padded_correlation(size):
     assert torch.allclose(got, want, rtol=0, atol=1e-12 * float(want.abs().max()))
 
 
+@pytest.mark.parametrize("budget", [1, 2**14, 2**30])
+@pytest.mark.parametrize("size", [(13, 13), (30, 47)])
+def test_spectral_bank_equals_direct_correlation_of_each_plane(size, budget):
+    """SpectralBank: plane c correlated with each of its own kernels, in 'same' (zero padding)
+    and 'valid' mode, equals conv2d of that plane with that kernel, whatever the chunking
+    (a tiny budget forces one item and one kernel per transform)."""
+    from avsm_torch.ops.spectral_bank import SpectralBank
+
+    g = torch.Generator().manual_seed(11)
+    k = torch.randn(2, 3, 7, 5, generator=g, dtype=torch.float64)
+    x = torch.randn(3, 2, *size, generator=g, dtype=torch.float64)
+    bank = SpectralBank(k, max_buffer_bytes=budget)
+    for mode, pad in (("same", (3, 2)), ("valid", (0, 0))):
+        got = bank(x, mode)
+        for c in range(2):
+            want = torch.nn.functional.conv2d(x[:, c : c + 1], k[c][:, None], padding=pad)
+            assert got[:, c].shape == want.shape
+            assert torch.allclose(got[:, c], want, rtol=0, atol=1e-12 * float(want.abs().max()))
+
+
+@pytest.mark.parametrize("w_opp", [1.0, 0.5])
+def test_border_ownership_fft_side_activity_equals_direct(w_opp):
+    from avsm_torch.proto.border_ownership import BorderOwnership
+
+    g = torch.Generator().manual_seed(12)
+    light = torch.rand(2, 3, 50, 70, generator=g, dtype=torch.float64)
+    dark = torch.rand(2, 3, 50, 70, generator=g, dtype=torch.float64)
+    direct = BorderOwnership(w_opp=w_opp, fft="never").double().side_activity(light, dark)
+    fft = BorderOwnership(w_opp=w_opp, fft="always").double().side_activity(light, dark)
+    assert fft.shape == direct.shape == (2, 3, 8 if w_opp == 1.0 else 16, 50, 70)
+    assert torch.allclose(fft, direct, rtol=0, atol=1e-13 * float(direct.abs().max()))
+
+
+def test_level_bank_fft_equals_direct():
+    m = avsm_torch.create_model("russell2014", dtype="float64")
+    lb = m.core.level_bank
+    p = torch.rand(1, 5, 60, 84, generator=torch.Generator().manual_seed(13), dtype=torch.float64)
+    lb.fft = "never"
+    s1, c1 = lb(p)
+    lb.fft = "always"
+    s2, c2 = lb(p)
+    assert torch.allclose(s2, s1, rtol=0, atol=1e-13 * float(s1.abs().max()))
+    assert torch.allclose(c2, c1, rtol=0, atol=1e-13 * float(c1.abs().max()))
+
+
+def test_grouping_fft_chunks_give_the_same_map():
+    """The FFT grouping runs in chunks of sub-channels; one chunk per sub-channel equals one
+    chunk for all of them."""
+    from avsm_torch.proto.grouping import Grouping
+
+    g = torch.Generator().manual_seed(14)
+    bp = torch.rand(2, 3, 4, 60, 70, generator=g, dtype=torch.float64)
+    bm = torch.rand(2, 3, 4, 60, 70, generator=g, dtype=torch.float64)
+    gr = Grouping(fft="always").double()
+    gr.spectral_buffer_bytes = 2**40
+    whole = gr(bp, bm)
+    gr.spectral_buffer_bytes = 1
+    assert torch.equal(gr(bp, bm), whole)
+
+
 def test_grouping_gradient_path_equals_in_place_path():
     from avsm_torch.proto.grouping import Grouping
 

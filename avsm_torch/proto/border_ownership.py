@@ -21,6 +21,7 @@ from torch import Tensor, nn
 from ..ops.conv import correlate2d
 from ..ops.kernels import DEFAULT_R0, border_ownership_kernels
 from ..ops.resize import MatlabResize
+from ..ops.spectral_bank import SpectralBank
 
 __all__ = ["BorderOwnership", "SideTable"]
 
@@ -51,6 +52,11 @@ class BorderOwnership(nn.Module):
         scale_weight_base: cross-scale weight base (0.5).
         alpha: BO gain α_bo (1).
         w_opp: opposite-polarity inhibition w_opp (1).
+        fft: side correlations through the FFT (:class:`~avsm_torch.ops.spectral_bank.SpectralBank`,
+            the two input planes' spectra shared by their side kernels) on levels of at least
+            ``fft_min_side`` pixels a side under ``"auto"``; ``"never"``: direct everywhere;
+            ``"always"``: FFT everywhere. The same correlation up to rounding.
+        fft_min_side: smallest level side for the FFT under ``"auto"`` (48).
 
     Use: ``side = bo.side_table(light, dark)`` once per frame, then ``bp, bm = bo(side, k, edge_k)``
     for each level k, so that only one level's responses exist at a time.
@@ -72,8 +78,12 @@ class BorderOwnership(nn.Module):
         scale_weight_base: float = 0.5,
         alpha: float = 1.0,
         w_opp: float = 1.0,
+        fft: str = "auto",
+        fft_min_side: int = 48,
     ) -> None:
         super().__init__()
+        if fft not in ("auto", "never", "always"):
+            raise ValueError(f"fft: expected 'auto', 'never' or 'always', got {fft!r}")
         half = int(round(halfsize_factor * r0))
         kp, km = border_ownership_kernels(tuple(math.radians(t) for t in orientations_deg), r0, kappa, half)
         kp_t = torch.from_numpy(kp)[:, None]
@@ -93,6 +103,15 @@ class BorderOwnership(nn.Module):
             w_l[2 * n : 3 * n, 1] = kp_t[:, 0]
             w_l[3 * n :, 1] = km_t[:, 0]
         self.register_buffer("weight", w_l, persistent=False)
+        # the same kernels per input plane for the FFT: plane 0 reads outputs [:P/2], plane 1 [P/2:]
+        # (fast) or both planes read (K⁺, K⁻) (general w_opp)
+        if self.fast:
+            bank = torch.stack([w_l[:n, 0], w_l[n:, 1]], 0)
+        else:
+            bank = torch.stack([w_l[: 2 * n, 0], w_l[2 * n :, 1]], 0)
+        self.spectral = SpectralBank(bank)
+        self.fft = fft
+        self.fft_min_side = int(fft_min_side)
         self.n_orient = kp.shape[0]
         self.pad = half
         self.base = float(scale_weight_base)
@@ -108,8 +127,17 @@ class BorderOwnership(nn.Module):
             x = torch.stack([light - dark, light + dark], 2)
         else:
             x = torch.stack([light, dark], 2)
-        y = correlate2d(x.reshape(b * s, 2, h, w), self.weight, padding=self.pad)
+        x = x.reshape(b * s, 2, h, w)
+        if self._use_fft(h, w):
+            y = self.spectral(x, "same")
+        else:
+            y = correlate2d(x, self.weight, padding=self.pad)
         return y.reshape(b, s, self.weight.shape[0], h, w)
+
+    def _use_fft(self, h: int, w: int) -> bool:
+        if self.fft == "never":
+            return False
+        return self.fft == "always" or min(h, w) >= self.fft_min_side
 
     def _bag_index(self, sizes: List[List[int]], k: int, device: torch.device) -> Tensor:
         """(H_k·W_k, L − k) rows of the pixel table that feed each pixel of target level k."""

@@ -23,6 +23,7 @@ from torch import Tensor, nn
 from ..ops.conv import correlate2d
 from ..ops.kernels import DEFAULT_R0, border_ownership_kernels
 from ..ops.spectral import SpectralCorrelator
+from ..ops.spectral_bank import SPECTRAL_BUFFER_BYTES
 
 __all__ = ["Grouping"]
 
@@ -67,6 +68,7 @@ class Grouping(nn.Module):
         self.fft = fft
         self.fft_min_side = max(int(fft_min_side), 4 * half)
         self.spectral = SpectralCorrelator(w[:, 0])
+        self.spectral_buffer_bytes = SPECTRAL_BUFFER_BYTES
 
     def _use_fft(self, x: Tensor, h: int, w: int) -> bool:
         if self.fft == "never" or h < 4 * self.pad or w < 4 * self.pad:
@@ -110,15 +112,23 @@ class Grouping(nn.Module):
         # Interior planes: δ on the winner's G⁺ plane where δ > 0, −δ on its G⁻ plane where δ < 0,
         # written straight into the zero-padded transform buffer (no padded copy).
         fh, fw = self.spectral.same_size(h, w)
-        buf = torch.zeros(b * s, 2 * n, fh, fw, dtype=bp.dtype, device=bp.device)
         src = torch.cat([torch.relu(dw), torch.relu(-dw)], 2).reshape(b * s, 2, h, w)
-        if torch.is_grad_enabled() and src.requires_grad:
-            planes = buf[:, :, :h, :w].scatter(1, torch.cat([idx, idx + n], 2).reshape(b * s, 2, h, w), src)
-            buf = torch.nn.functional.pad(planes, [0, fw - w, 0, fh - h])
-        else:
-            buf[:, :, :h, :w].scatter_(1, torch.cat([idx, idx + n], 2).reshape(b * s, 2, h, w), src)
-        g = torch.relu(self.spectral.same_embedded(buf, h, w))
-        del buf, src
+        where = torch.cat([idx, idx + n], 2).reshape(b * s, 2, h, w)
+        # in chunks of sub-channels whose transforms stay small: batched FFTs of many large
+        # planes run at half the per-plane speed of a few (cache), and the zero fill stays warm
+        step = max(1, min(b * s, self.spectral_buffer_bytes // max(2 * n * fh * fw * bp.element_size() * 2, 1)))
+        parts: List[Tensor] = []
+        for i in range(0, b * s, step):
+            j = min(b * s, i + step)
+            buf = torch.zeros(j - i, 2 * n, fh, fw, dtype=bp.dtype, device=bp.device)
+            if torch.is_grad_enabled() and src.requires_grad:
+                planes = buf[:, :, :h, :w].scatter(1, where[i:j], src[i:j])
+                buf = torch.nn.functional.pad(planes, [0, fw - w, 0, fh - h])
+            else:
+                buf[:, :, :h, :w].scatter_(1, where[i:j], src[i:j])
+            parts.append(self.spectral.same_embedded(buf, h, w))
+        g = torch.relu(parts[0] if len(parts) == 1 else torch.cat(parts, 0))
+        del src, where, parts
         top = self._terms(bp[..., :q, :], bm[..., :q, :], idx[..., :q, :], dw[..., :q, :], c, [p, p, p, 0])
         bottom = self._terms(bp[..., h - q :, :], bm[..., h - q :, :], idx[..., h - q :, :], dw[..., h - q :, :], c, [p, p, 0, p])
         left = self._terms(bp[..., :q], bm[..., :q], idx[..., :q], dw[..., :q], c, [p, 0, p, p])

@@ -5,7 +5,9 @@ the same replicate-padded input maps, so they run as output channels of shared c
 the kernels zero-padded to a common size (which changes no output). Every map needs the DoG and
 the 2·n_orient edge kernels; only the orientation map needs the orientation Gabors, so those run
 as a second correlation of that map alone. On the CPU, few correlations with many output
-channels are several times faster than one per kernel family.
+channels are several times faster than one per kernel family. On levels of at least
+``fft_min_side`` pixels a side the correlations run through the FFT instead
+(:class:`~avsm_torch.ops.spectral_bank.SpectralBank`: one transform per map shared by its kernels).
 :class:`~avsm_torch.proto.centre_surround.CentreSurround` and
 :class:`~avsm_torch.proto.edges.EdgeEnergy` hold the kernels and turn the correlations into the
 CS responses S and the edge energies C.
@@ -19,6 +21,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from ..ops.conv import correlate2d
+from ..ops.spectral_bank import SpectralBank
 from .centre_surround import CentreSurround
 from .edges import EdgeEnergy
 
@@ -40,14 +43,19 @@ class LevelFilterBank(nn.Module):
     Args:
         cs: the centre-surround stage (its kernels, DoG sub-channels and orientation map).
         edges: the edge stage (its kernels).
+        fft: ``"auto"`` (FFT on levels of at least ``fft_min_side`` pixels a side), ``"never"``
+            or ``"always"``; the same correlations up to rounding.
+        fft_min_side: smallest level side for the FFT under ``"auto"`` (48).
 
     Shape:
         - Input: (B, U, H, W) maps of one level.
         - Output: S (B, n_dog + n_ori, H, W); C (B, U, n_orient, H, W).
     """
 
-    def __init__(self, cs: CentreSurround, edges: EdgeEnergy) -> None:
+    def __init__(self, cs: CentreSurround, edges: EdgeEnergy, fft: str = "auto", fft_min_side: int = 48) -> None:
         super().__init__()
+        if fft not in ("auto", "never", "always"):
+            raise ValueError(f"fft: expected 'auto', 'never' or 'always', got {fft!r}")
         cs_kernels = cs.kernel_list()
         edge_kernels = edges.kernel_list()
         every = cs_kernels + edge_kernels
@@ -57,6 +65,10 @@ class LevelFilterBank(nn.Module):
         # orientation Gabors
         self.register_buffer("weight", _centred_bank([cs_kernels[0]] + edge_kernels, kh, kw), persistent=False)
         self.register_buffer("ori_weight", _centred_bank(cs_kernels[1:], kh, kw), persistent=False)
+        self.spectral = SpectralBank(self.weight.transpose(0, 1))
+        self.ori_spectral = SpectralBank(self.ori_weight.transpose(0, 1))
+        self.fft = fft
+        self.fft_min_side = int(fft_min_side)
         self.cs = cs
         self.edges = edges
         self.ori_map = cs.ori_map
@@ -68,10 +80,17 @@ class LevelFilterBank(nn.Module):
     def forward(self, p: Tensor) -> Tuple[Tensor, Tensor]:
         b, u, h, w = p.shape[0], p.shape[1], p.shape[2], p.shape[3]
         x = F.pad(p.reshape(b * u, 1, h, w), [self.pad_w, self.pad_w, self.pad_h, self.pad_h], mode="replicate")
-        r = correlate2d(x, self.weight).reshape(b, u, -1, h, w)
+        fft = self.fft == "always" or (self.fft == "auto" and min(h, w) >= self.fft_min_side)
+        if fft:
+            r = self.spectral(x, "valid").reshape(b, u, -1, h, w)
+        else:
+            r = correlate2d(x, self.weight).reshape(b, u, -1, h, w)
         if self.n_ori > 0:
             xo = x.reshape(b, u, x.shape[-2], x.shape[-1])[:, self.ori_map : self.ori_map + 1]
-            ori = correlate2d(xo, self.ori_weight)
+            if fft:
+                ori = self.ori_spectral(xo, "valid").reshape(b, -1, h, w)
+            else:
+                ori = correlate2d(xo, self.ori_weight)
         else:
             ori = r[:, 0, :0]
         return self.cs(r[:, :, 0], ori), self.edges(r[:, :, 1:])

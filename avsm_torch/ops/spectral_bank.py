@@ -1,0 +1,111 @@
+"""FFT correlation of input planes with banks of kernels: one forward transform per input plane
+shared by all of its kernels, one inverse transform per output plane.
+
+Where one input plane feeds many kernels (the level bank: a map read by the DoG and eight edge
+Gabors of 19×19; border ownership: a CS plane read by four von Mises side kernels of 13×13) the
+direct correlation costs kh·kw multiply-adds per output value, the FFT a few per value and
+transform. Measured on a 2-core x86 CPU in float32 (nine sub-channels, 13×13 side kernels, against
+:func:`~avsm_torch.ops.conv.correlate2d` in ``channels_last``): 2.2× faster at 60×80, 2–2.5×
+at 240×320 and 480×640, 1.5× at 960×1280; slower below ~40 pixels a side. In float64 (no oneDNN)
+the gain is larger still. The result is the same correlation up to rounding (≈1e-16 of the peak
+in float64, ≈1e-7 in float32).
+
+Spectra are computed in float64 from the kernel buffer and cached per transform size, dtype and
+device; transform lengths are 2·3·5-smooth. Work runs in chunks of items (and, on very large
+planes, of kernels) whose spectra stay under ``max_buffer_bytes``, so memory is O(pixels).
+"""
+from __future__ import annotations
+
+from typing import Dict
+
+import torch
+from torch import Tensor, nn
+
+from .spectral import smooth_size
+
+__all__ = ["SpectralBank", "SPECTRAL_BUFFER_BYTES"]
+
+#: Bound on the spectra (products and inverse transforms) of one chunk (bytes); chunks of this
+#: size ran faster than whole batches at 480×640 and beyond (cache reuse).
+SPECTRAL_BUFFER_BYTES = 32 * 2**20
+
+
+class SpectralBank(nn.Module):
+    """Correlation of each input plane with its own bank of kernels, through the FFT.
+
+    Args:
+        kernels: (C, M, kh, kw) real kernels: plane c of the input is correlated with
+            ``kernels[c, 0..M-1]`` (no sum over planes).
+        max_buffer_bytes: bound on the spectra of one chunk.
+
+    Shape:
+        - Input: (N, C, H, W)
+        - Output: (N, C, M, H', W') with, for ``mode="same"``, zero padding of (kh//2, kw//2)
+          and H' = H, W' = W; for ``mode="valid"`` (the input already padded),
+          H' = H − kh + 1, W' = W − kw + 1.
+
+    Example:
+        >>> bank = SpectralBank(torch.ones(1, 2, 3, 3, dtype=torch.float64))
+        >>> bank(torch.ones(1, 1, 5, 5, dtype=torch.float64), "valid").shape
+        torch.Size([1, 1, 2, 3, 3])
+    """
+
+    __annotations__ = {"_cache": Dict[str, Tensor]}
+
+    def __init__(self, kernels: Tensor, max_buffer_bytes: int = SPECTRAL_BUFFER_BYTES) -> None:
+        super().__init__()
+        if kernels.dim() != 4:
+            raise ValueError(f"kernels: expected (C, M, kh, kw), got shape {list(kernels.shape)}")
+        self.register_buffer("kernels", kernels.clone(), persistent=False)
+        self.n_in = int(kernels.shape[0])
+        self.n_out = int(kernels.shape[1])
+        self.kh = int(kernels.shape[2])
+        self.kw = int(kernels.shape[3])
+        self.max_buffer_bytes = int(max_buffer_bytes)
+        self._cache = torch.jit.annotate(Dict[str, Tensor], {})
+
+    def _spectrum(self, fh: int, fw: int, centred: bool, x: Tensor) -> Tensor:
+        """conj(rfft2(kernel)) of every kernel, (C, M, fh, fw//2 + 1); centred kernels (for
+        'same' mode) sit circularly on the origin."""
+        key = ("c" if centred else "v") + str(fh) + "x" + str(fw) + str(x.dtype) + str(x.device)
+        if key not in self._cache:
+            k = self.kernels.to(device=x.device, dtype=torch.float64)
+            full = torch.zeros(self.n_in, self.n_out, fh, fw, dtype=torch.float64, device=x.device)
+            full[:, :, : self.kh, : self.kw] = k
+            if centred:
+                full = torch.roll(full, shifts=[-(self.kh // 2), -(self.kw // 2)], dims=[2, 3])
+            spec = torch.conj(torch.fft.rfft2(full))
+            self._cache[key] = spec.to(torch.complex128 if x.dtype == torch.float64 else torch.complex64)
+        return self._cache[key]
+
+    def forward(self, x: Tensor, mode: str = "same") -> Tensor:
+        if x.dim() != 4 or x.shape[1] != self.n_in:
+            raise ValueError(f"x: expected (N, {self.n_in}, H, W), got shape {list(x.shape)}")
+        n, h, w = x.shape[0], x.shape[2], x.shape[3]
+        if mode == "same":
+            fh, fw = smooth_size(h + self.kh // 2), smooth_size(w + self.kw // 2)
+            ho, wo = h, w
+        elif mode == "valid":
+            if h < self.kh or w < self.kw:
+                raise ValueError(f"x: 'valid' mode needs planes of at least {self.kh}x{self.kw}, got {h}x{w}")
+            fh, fw = smooth_size(h), smooth_size(w)
+            ho, wo = h - self.kh + 1, w - self.kw + 1
+        else:
+            raise ValueError("mode: expected 'same' or 'valid', got '" + mode + "'")
+        spec = self._spectrum(fh, fw, mode == "same", x)
+        out = torch.empty(n, self.n_in, self.n_out, ho, wo, dtype=x.dtype, device=x.device)
+        # bytes of one input plane's products and inverse transforms for one kernel
+        per_kernel = fh * (fw // 2 + 1) * 2 * x.element_size() * 2
+        per_item = self.n_in * self.n_out * per_kernel
+        if per_item <= self.max_buffer_bytes:
+            items = max(1, min(n, self.max_buffer_bytes // per_item))
+            kernels = self.n_out
+        else:
+            items = 1
+            kernels = max(1, min(self.n_out, self.max_buffer_bytes // (self.n_in * per_kernel)))
+        for i in range(0, n, items):
+            xs = torch.fft.rfft2(x[i : i + items], s=[fh, fw]).unsqueeze(2)  # (n_i, C, 1, fh, fw')
+            for j in range(0, self.n_out, kernels):
+                y = torch.fft.irfft2(xs * spec[:, j : j + kernels], s=[fh, fw])
+                out[i : i + items, :, j : j + kernels] = y[..., :ho, :wo]
+        return out
