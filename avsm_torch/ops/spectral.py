@@ -15,7 +15,23 @@ from typing import Dict, Tuple
 import torch
 from torch import Tensor, nn
 
-__all__ = ["smooth_size", "SpectralCorrelator"]
+__all__ = ["smooth_size", "SpectralCorrelator", "SPECTRUM_CACHE_BYTES", "keep_spectrum"]
+
+#: Bound on the kernel spectra one module keeps between calls (bytes). The spectra of a level
+#: are as large as its planes times the number of kernels (540 MB for the level bank at the
+#: first level of a 4K panorama): larger levels recompute theirs on every call (~10-20 % more
+#: transforms there) instead of holding gigabytes for the life of the model.
+SPECTRUM_CACHE_BYTES = 256 * 2**20
+
+
+def keep_spectrum(cache: Dict[str, Tensor], key: str, spec: Tensor, budget: int = SPECTRUM_CACHE_BYTES) -> Tensor:
+    """Store ``spec`` in ``cache`` under ``key`` if the cache stays within ``budget`` bytes; return it."""
+    held = 0
+    for v in cache.values():
+        held += v.numel() * v.element_size()
+    if held + spec.numel() * spec.element_size() <= budget:
+        cache[key] = spec
+    return spec
 
 
 def smooth_size(n: int) -> int:
@@ -56,21 +72,25 @@ class SpectralCorrelator(nn.Module):
 
     def _spectrum(self, fh: int, fw: int, x: Tensor) -> Tensor:
         key = str(fh) + "x" + str(fw) + str(x.dtype) + str(x.device)
-        if key not in self._cache:
-            k = self.kernels.to(device=x.device, dtype=torch.float64)
-            self._cache[key] = torch.conj(torch.fft.rfft2(k, s=[fh, fw])).to(torch.complex64 if x.dtype != torch.float64 else torch.complex128)
-        return self._cache[key]
+        if key in self._cache:
+            return self._cache[key]
+        k = self.kernels.to(device=x.device, dtype=torch.float64)
+        spec = torch.conj(torch.fft.rfft2(k, s=[fh, fw])).to(torch.complex64 if x.dtype != torch.float64 else torch.complex128)
+        return keep_spectrum(self._cache, key, spec)
 
     def _centred_spectrum(self, fh: int, fw: int, x: Tensor) -> Tensor:
         key = "c" + str(fh) + "x" + str(fw) + str(x.dtype) + str(x.device)
-        if key not in self._cache:
-            k = self.kernels.to(device=x.device, dtype=torch.float64)
-            full = torch.zeros(k.shape[0], fh, fw, dtype=torch.float64, device=x.device)
-            full[:, : self.kh, : self.kw] = k
-            full = torch.roll(full, shifts=[-(self.kh // 2), -(self.kw // 2)], dims=[1, 2])
-            spec = torch.conj(torch.fft.rfft2(full))
-            self._cache[key] = spec.to(torch.complex64 if x.dtype != torch.float64 else torch.complex128)
-        return self._cache[key]
+        if key in self._cache:
+            return self._cache[key]
+        real = torch.float64 if x.dtype == torch.float64 else torch.float32
+        k = self.kernels.to(device=x.device, dtype=real)
+        spec = torch.empty(k.shape[0], fh, fw // 2 + 1, dtype=torch.complex128 if real == torch.float64 else torch.complex64, device=x.device)
+        plane = torch.zeros(fh, fw, dtype=real, device=x.device)
+        for c in range(k.shape[0]):  # one kernel at a time: no (C, fh, fw) transient
+            plane.zero_()
+            plane[: self.kh, : self.kw] = k[c]
+            spec[c] = torch.conj(torch.fft.rfft2(torch.roll(plane, shifts=[-(self.kh // 2), -(self.kw // 2)], dims=[0, 1])))
+        return keep_spectrum(self._cache, key, spec)
 
     @torch.jit.export
     def same_size(self, h: int, w: int) -> Tuple[int, int]:

@@ -10,8 +10,8 @@ at 240×320 and 480×640, 1.5× at 960×1280; slower below ~40 pixels a side. In
 the gain is larger still. The result is the same correlation up to rounding (≈1e-16 of the peak
 in float64, ≈1e-7 in float32).
 
-Spectra are computed in float64 from the kernel buffer and cached per transform size, dtype and
-device; transform lengths are 2·3·5-smooth. Work runs in chunks of items (and, on very large
+Spectra are computed (one kernel at a time, in the input's precision) from the kernel buffer and cached per transform size, dtype and
+device (up to :data:`~avsm_torch.ops.spectral.SPECTRUM_CACHE_BYTES` per module); transform lengths are 2·3·5-smooth. Work runs in chunks of items (and, on very large
 planes, of kernels) whose spectra stay under ``max_buffer_bytes``, so memory is O(pixels).
 """
 from __future__ import annotations
@@ -21,7 +21,7 @@ from typing import Dict
 import torch
 from torch import Tensor, nn
 
-from .spectral import smooth_size
+from .spectral import keep_spectrum, smooth_size
 
 __all__ = ["SpectralBank", "SPECTRAL_BUFFER_BYTES"]
 
@@ -68,15 +68,21 @@ class SpectralBank(nn.Module):
         """conj(rfft2(kernel)) of every kernel, (C, M, fh, fw//2 + 1); centred kernels (for
         'same' mode) sit circularly on the origin."""
         key = ("c" if centred else "v") + str(fh) + "x" + str(fw) + str(x.dtype) + str(x.device)
-        if key not in self._cache:
-            k = self.kernels.to(device=x.device, dtype=torch.float64)
-            full = torch.zeros(self.n_in, self.n_out, fh, fw, dtype=torch.float64, device=x.device)
-            full[:, :, : self.kh, : self.kw] = k
-            if centred:
-                full = torch.roll(full, shifts=[-(self.kh // 2), -(self.kw // 2)], dims=[2, 3])
-            spec = torch.conj(torch.fft.rfft2(full))
-            self._cache[key] = spec.to(torch.complex128 if x.dtype == torch.float64 else torch.complex64)
-        return self._cache[key]
+        if key in self._cache:
+            return self._cache[key]
+        real = torch.float64 if x.dtype == torch.float64 else torch.float32
+        k = self.kernels.to(device=x.device, dtype=real)
+        spec = torch.empty(self.n_in, self.n_out, fh, fw // 2 + 1, dtype=torch.complex128 if real == torch.float64 else torch.complex64, device=x.device)
+        plane = torch.zeros(fh, fw, dtype=real, device=x.device)
+        for c in range(self.n_in):  # one kernel at a time: no (C, M, fh, fw) transient
+            for m in range(self.n_out):
+                plane.zero_()
+                plane[: self.kh, : self.kw] = k[c, m]
+                if centred:
+                    spec[c, m] = torch.conj(torch.fft.rfft2(torch.roll(plane, shifts=[-(self.kh // 2), -(self.kw // 2)], dims=[0, 1])))
+                else:
+                    spec[c, m] = torch.conj(torch.fft.rfft2(plane))
+        return keep_spectrum(self._cache, key, spec)
 
     def forward(self, x: Tensor, mode: str = "same") -> Tensor:
         if x.dim() != 4 or x.shape[1] != self.n_in:
