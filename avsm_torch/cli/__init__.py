@@ -66,6 +66,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         _error("avsm", "a command is required: " + ", ".join(SUBCOMMANDS) + " (see 'avsm --help')")
         return 2
     prog = f"avsm {args.command}"
+    from ..pipeline.allocator import tune_allocator
+
+    tune_allocator()  # reuse freed temporaries instead of faulting in fresh pages every frame
     try:
         return int(args.func(args))
     except UsageError as e:
