@@ -8,6 +8,8 @@ With the default w_opp = 1 the four side products only ever appear as t₁ = L�
 t₂ = D⋆K⁺ − L⋆K⁻ (and their negatives), and
     t₁ = ½[(L − D)⋆(K⁺ + K⁻) + (L + D)⋆(K⁺ − K⁻)],  t₂ = ½[(L + D)⋆(K⁺ − K⁻) − (L − D)⋆(K⁺ + K⁻)],
 so two correlations per orientation replace four. Any other w_opp uses the four products.
+The ½ is folded into those two kernels: scaling by a power of two is exact in floating point,
+so (½A)⋆X + (½B)⋆Y gives the same bits as ½(A⋆X + B⋆Y) and saves two passes per level.
 """
 from __future__ import annotations
 
@@ -92,10 +94,10 @@ class BorderOwnership(nn.Module):
         # One dense correlation of the two input planes with all side kernels as output channels
         # (zero blocks where an output does not read a plane): many outputs suit CPU convolution.
         n = kp_t.shape[0]
-        if self.fast:  # inputs (L - D, L + D); outputs (L-D)⋆(K⁺+K⁻) then (L+D)⋆(K⁺-K⁻)
+        if self.fast:  # inputs (L - D, L + D); outputs (L-D)⋆½(K⁺+K⁻) then (L+D)⋆½(K⁺-K⁻)
             w_l = torch.zeros(2 * n, 2, kp.shape[1], kp.shape[2], dtype=torch.float64)
-            w_l[:n, 0] = (kp_t + km_t)[:, 0]
-            w_l[n:, 1] = (kp_t - km_t)[:, 0]
+            w_l[:n, 0] = 0.5 * (kp_t + km_t)[:, 0]
+            w_l[n:, 1] = 0.5 * (kp_t - km_t)[:, 0]
         else:  # inputs (L, D); outputs L⋆K⁺, L⋆K⁻, D⋆K⁺, D⋆K⁻
             w_l = torch.zeros(4 * n, 2, kp.shape[1], kp.shape[2], dtype=torch.float64)
             w_l[:n, 0] = kp_t[:, 0]
@@ -208,8 +210,8 @@ class BorderOwnership(nn.Module):
             sb = acc[:, :, n:]
             if not torch.is_grad_enabled() or not (acc.requires_grad or edge.requires_grad):
                 # the same arithmetic in place (no temporaries): t·1 is exact, e·u = u·e
-                t1 = (sa + sb).mul_(0.5)
-                t2 = (sb - sa).mul_(0.5)
+                t1 = sa + sb  # the side kernels carry the ½
+                t2 = sb - sa
                 if a != 1.0:
                     t1.mul_(a)
                     t2.mul_(a)
@@ -219,8 +221,8 @@ class BorderOwnership(nn.Module):
                 m2 = t2.neg_().add_(1.0).mul_(edge).relu_()
                 m1 = t1.neg_().add_(1.0).mul_(edge).relu_()
                 return p1.add_(p2), m2.add_(m1)
-            t1 = 0.5 * (sa + sb)  # L⋆K⁺ − D⋆K⁻
-            t2 = 0.5 * (sb - sa)  # D⋆K⁺ − L⋆K⁻
+            t1 = sa + sb  # L⋆K⁺ − D⋆K⁻ (the side kernels carry the ½)
+            t2 = sb - sa  # D⋆K⁺ − L⋆K⁻
             bp = torch.relu(edge * (1.0 + a * t1)) + torch.relu(edge * (1.0 + a * t2))
             bm = torch.relu(edge * (1.0 - a * t2)) + torch.relu(edge * (1.0 - a * t1))
             return bp, bm
