@@ -419,3 +419,17 @@ def test_saliency_is_differentiable_with_respect_to_the_input():
     assert m.core.grouping._use_fft(x, 96, 128)
     m(x).saliency.sum().backward()
     assert x.grad is not None and torch.isfinite(x.grad).all() and float(x.grad.abs().sum()) > 0
+
+
+def test_row_blocks_of_the_pixel_local_pass_give_the_same_maps():
+    """BO responses and the winner-take-all run a block of rows at a time on large levels; any
+    block size (here 8 rows, and the whole level at once) gives the same bits."""
+    m = avsm_torch.create_model("russell2014", dtype="float64")
+    x = torch.rand(1, 3, 64, 96, generator=torch.Generator().manual_seed(15), dtype=torch.float64)
+    m.core.band_bytes = 2**40
+    whole = m(x)
+    m.core.band_bytes = 1
+    blocks = m(x)
+    assert torch.equal(blocks.saliency, whole.saliency)
+    for a, b in zip(blocks.grouping, whole.grouping):
+        assert torch.equal(a, b)

@@ -184,20 +184,24 @@ class BorderOwnership(nn.Module):
             offset += n_px
         return SideTable(table, sizes, lead + [int(self.weight.shape[0])])
 
-    def cross_scale(self, side: SideTable, k: int) -> Tensor:
-        """Ṽ^k = Σ_{l>=k} base^(l-1) · Z_nn(V^l; size_k), (B, S, P, H_k, W_k).
+    def cross_scale(self, side: SideTable, k: int, r0: int = 0, r1: int = -1) -> Tensor:
+        """Ṽ^k = Σ_{l>=k} base^(l-1) · Z_nn(V^l; size_k) on rows [r0, r1) of level k (all rows by
+        default): (B, S, P, r1 − r0, W_k).
 
         Each target pixel is the sum (a bag) of the weighted table rows its nearest neighbours
-        occupy on the levels l >= k: one ``embedding_bag`` per target level, in level order.
+        occupy on the levels l >= k: one ``embedding_bag`` per block of target rows, in level order.
         """
         sizes = side.sizes
         levels = len(sizes)
         table = side.table
-        shape = side.lead + sizes[k]
+        hk, wk = sizes[k][0], sizes[k][1]
+        if r1 < 0:
+            r1 = hk
+        shape = side.lead + [r1 - r0, wk]
         if k == levels - 1:
-            n_px = sizes[k][0] * sizes[k][1]
-            return table[table.shape[0] - n_px :].t().reshape(shape)
-        idx = self._bag_index(sizes, k, table.device)
+            start = table.shape[0] - hk * wk
+            return table[start + r0 * wk : start + r1 * wk].t().reshape(shape)
+        idx = self._bag_index(sizes, k, table.device)[r0 * wk : r1 * wk]
         acc = F.embedding_bag(idx, table, mode="sum")
         return acc.t().reshape(shape)
 
@@ -233,9 +237,10 @@ class BorderOwnership(nn.Module):
         bm = torch.relu(edge * (1.0 + a * (lm - w * dp))) + torch.relu(edge * (1.0 + a * (dm - w * lp)))
         return bp, bm
 
-    def forward(self, side: SideTable, k: int, edge: Tensor) -> Tuple[Tensor, Tensor]:
-        """B⁺, B⁻ of level ``k`` (0-based) from the side table and that level's edge energy."""
+    def forward(self, side: SideTable, k: int, edge: Tensor, r0: int = 0) -> Tuple[Tensor, Tensor]:
+        """B⁺, B⁻ of level ``k`` (0-based) from the side table and that level's edge energy, on
+        the rows r0 .. r0 + edge.shape[-2] of the level (all of it by default)."""
         with torch.autograd.profiler.record_function("avsm.bo.cross_scale"):
-            acc = self.cross_scale(side, k)
+            acc = self.cross_scale(side, k, r0, r0 + edge.shape[-2])
         with torch.autograd.profiler.record_function("avsm.bo.responses"):
             return self.responses(acc, edge)

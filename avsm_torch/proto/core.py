@@ -26,6 +26,8 @@ CHUNK_BYTES = 3 * 2**30
 #: Values held per sub-channel and level-1 pixel by such a pass (side table of all levels, one
 #: level's accumulated side products, BO responses and grouping temporaries), measured.
 WORKING_FLOATS = 60
+#: Side products of one block of rows in the pixel-local BO / winner-take-all pass (bytes).
+BAND_BYTES = 2**20
 
 __all__ = ["CHANNELS", "STATIC_CHANNELS", "SubChannelLayout", "ProtoObjectCore", "ProtoObjectMaps", "MAP_SLOTS", "layout_for"]
 
@@ -174,6 +176,7 @@ class ProtoObjectCore(nn.Module):
         self.r0 = r0
         self.chunk_bytes = CHUNK_BYTES
         self.working_floats = WORKING_FLOATS
+        self.band_bytes = BAND_BYTES
 
     def subchannels_per_pass(self, level1: Tensor) -> int:
         """How many sub-channels one pass of border ownership and grouping takes, so that its
@@ -182,6 +185,12 @@ class ProtoObjectCore(nn.Module):
         n_sub = level1.shape[1]
         per_sub = self.working_floats * level1.element_size() * level1.shape[0] * level1.shape[2] * level1.shape[3]
         return max(1, min(n_sub, int(self.chunk_bytes // max(per_sub, 1))))
+
+    def band_rows(self, n_sub: int, edge: Tensor) -> int:
+        """Rows per block of the pixel-local BO and winner-take-all pass on a level: its side
+        products (2·n_orient planes per sub-channel) stay within ``band_bytes``."""
+        per_row = edge.shape[0] * n_sub * 2 * edge.shape[2] * edge.shape[-1] * edge.element_size()
+        return max(8, int(self.band_bytes // max(per_row, 1)))
 
     def forward(self, maps: Tensor) -> ProtoObjectMaps:
         # Every stage from a map F to N(G^k) is invariant to F -> F + b (zero-sum kernels,
@@ -230,10 +239,33 @@ class ProtoObjectCore(nn.Module):
             source = self.sub_source[s0:s1]
             channel = self.sub_channel[s0:s1]
             for k in range(len(edges)):
-                with torch.autograd.profiler.record_function("avsm.border_ownership"):
-                    bp, bm = self.bo(side, k, edges[k].index_select(1, source))
+                h_k, w_k = edges[k].shape[-2], edges[k].shape[-1]
+                rows = self.band_rows(s1 - s0, edges[k])
+                if rows >= h_k:
+                    with torch.autograd.profiler.record_function("avsm.border_ownership"):
+                        bp, bm = self.bo(side, k, edges[k].index_select(1, source))
+                    with torch.autograd.profiler.record_function("avsm.grouping"):
+                        idx, dw, bpw, bmw = self.grouping.winners(bp, bm)
+                else:
+                    # BO responses and the winner-take-all are pixel-local: computed a block of
+                    # rows at a time, so that their chain of elementwise passes runs in cache
+                    lead = [edges[k].shape[0], s1 - s0, 1, h_k, w_k]
+                    idx = torch.empty(lead, dtype=torch.long, device=edges[k].device)
+                    dw = torch.empty(lead, dtype=edges[k].dtype, device=edges[k].device)
+                    bpw = torch.empty_like(dw)
+                    bmw = torch.empty_like(dw)
+                    for r0 in range(0, h_k, rows):
+                        r1 = min(h_k, r0 + rows)
+                        with torch.autograd.profiler.record_function("avsm.border_ownership"):
+                            bp, bm = self.bo(side, k, edges[k][..., r0:r1, :].index_select(1, source), r0)
+                        with torch.autograd.profiler.record_function("avsm.grouping"):
+                            i_b, d_b, p_b, m_b = self.grouping.winners(bp, bm)
+                            idx[..., r0:r1, :] = i_b
+                            dw[..., r0:r1, :] = d_b
+                            bpw[..., r0:r1, :] = p_b
+                            bmw[..., r0:r1, :] = m_b
                 with torch.autograd.profiler.record_function("avsm.grouping"):
-                    g = self.grouping(bp, bm)
+                    g = self.grouping.group(idx, dw, bpw, bmw)
                 with torch.autograd.profiler.record_function("avsm.normalization"):
                     g = itti_normalize(g, self.norm_m)
                     per_level[k] = per_level[k].index_add(1, channel, g)

@@ -14,7 +14,7 @@ padding enters, is computed exactly per term, with its own rectification.
 from __future__ import annotations
 
 import math
-from typing import List, Sequence
+from typing import List, Sequence, Tuple
 
 import torch
 import torch.nn.functional as F
@@ -87,26 +87,29 @@ class Grouping(nn.Module):
         y = correlate2d(x, self.weight, groups=x.shape[1])
         return torch.relu(y).sum(dim=1)
 
-    def _terms(self, bp: Tensor, bm: Tensor, idx: Tensor, dw: Tensor, c: Tensor, pad: List[int]) -> Tensor:
+    def _terms(self, idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor, c: Tensor, pad: List[int]) -> Tensor:
         """Rectified sum of the terms on (a part of) the level: pad_rep(E) − pad_const(I, c), correlated.
 
-        ``idx`` (B, S, 1, h, w) is the winning orientation and ``dw`` its δ; the excitatory and
-        inhibitory planes are the winner's B± where δ > 0 (G⁺ terms) or δ < 0 (G⁻ terms), else 0.
+        ``idx`` (B, S, 1, h, w) is the winning orientation, ``dw`` its δ and ``bpw``, ``bmw`` its
+        B⁺, B⁻; the excitatory and inhibitory planes are the winner's B± where δ > 0 (G⁺ terms)
+        or δ < 0 (G⁻ terms), else 0.
         """
-        b, s, n, h, w = bp.shape[0], bp.shape[1], bp.shape[2], bp.shape[3], bp.shape[4]
-        won = (idx == torch.arange(n, dtype=idx.dtype, device=idx.device).view(1, 1, n, 1, 1)).to(bp.dtype)
-        pos = won * (dw > 0).to(bp.dtype)
-        neg = won * (dw < 0).to(bp.dtype)
+        b, s, h, w = dw.shape[0], dw.shape[1], dw.shape[3], dw.shape[4]
+        n = self.n_orient
+        won = (idx == torch.arange(n, dtype=idx.dtype, device=idx.device).view(1, 1, n, 1, 1)).to(dw.dtype)
+        pos = won * (dw > 0).to(dw.dtype)
+        neg = won * (dw < 0).to(dw.dtype)
         # pos, neg: 0/1 masks in the maps' dtype (B± >= 0, so the product is the masked map)
-        exc = torch.cat([bp * pos, bm * neg], 2).reshape(b * s, 2 * n, h, w)
-        inh = torch.cat([bm * pos, bp * neg], 2).reshape(b * s, 2 * n, h, w)
+        exc = torch.cat([bpw * pos, bmw * neg], 2).reshape(b * s, 2 * n, h, w)
+        inh = torch.cat([bmw * pos, bpw * neg], 2).reshape(b * s, 2 * n, h, w)
         if self.w_b != 1.0:
             inh = inh * self.w_b
-        border = F.pad(torch.zeros(1, 1, h, w, dtype=bp.dtype, device=bp.device), pad, value=1.0)
+        border = F.pad(torch.zeros(1, 1, h, w, dtype=dw.dtype, device=dw.device), pad, value=1.0)
         return self._exact(F.pad(exc, pad, mode="replicate") - (F.pad(inh, pad) + c * border))
 
-    def _fast(self, bp: Tensor, bm: Tensor, idx: Tensor, dw: Tensor, c: Tensor) -> Tensor:
-        b, s, n, h, w = bp.shape[0], bp.shape[1], bp.shape[2], bp.shape[3], bp.shape[4]
+    def _fast(self, idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor, c: Tensor) -> Tensor:
+        b, s, h, w = dw.shape[0], dw.shape[1], dw.shape[3], dw.shape[4]
+        n = self.n_orient
         p = self.pad
         q = 2 * p
         # Interior planes: δ on the winner's G⁺ plane where δ > 0, −δ on its G⁻ plane where δ < 0,
@@ -116,11 +119,11 @@ class Grouping(nn.Module):
         where = torch.cat([idx, idx + n], 2).reshape(b * s, 2, h, w)
         # in chunks of sub-channels whose transforms stay small: batched FFTs of many large
         # planes run at half the per-plane speed of a few (cache), and the zero fill stays warm
-        step = max(1, min(b * s, self.spectral_buffer_bytes // max(2 * n * fh * fw * bp.element_size() * 2, 1)))
+        step = max(1, min(b * s, self.spectral_buffer_bytes // max(2 * n * fh * fw * dw.element_size() * 2, 1)))
         parts: List[Tensor] = []
         for i in range(0, b * s, step):
             j = min(b * s, i + step)
-            buf = torch.zeros(j - i, 2 * n, fh, fw, dtype=bp.dtype, device=bp.device)
+            buf = torch.zeros(j - i, 2 * n, fh, fw, dtype=dw.dtype, device=dw.device)
             if torch.is_grad_enabled() and src.requires_grad:
                 planes = buf[:, :, :h, :w].scatter(1, where[i:j], src[i:j])
                 buf = torch.nn.functional.pad(planes, [0, fw - w, 0, fh - h])
@@ -129,10 +132,10 @@ class Grouping(nn.Module):
             parts.append(self.spectral.same_embedded(buf, h, w))
         g = torch.relu(parts[0] if len(parts) == 1 else torch.cat(parts, 0))
         del src, where, parts
-        top = self._terms(bp[..., :q, :], bm[..., :q, :], idx[..., :q, :], dw[..., :q, :], c, [p, p, p, 0])
-        bottom = self._terms(bp[..., h - q :, :], bm[..., h - q :, :], idx[..., h - q :, :], dw[..., h - q :, :], c, [p, p, 0, p])
-        left = self._terms(bp[..., :q], bm[..., :q], idx[..., :q], dw[..., :q], c, [p, 0, p, p])
-        right = self._terms(bp[..., w - q :], bm[..., w - q :], idx[..., w - q :], dw[..., w - q :], c, [0, p, p, p])
+        top = self._terms(idx[..., :q, :], dw[..., :q, :], bpw[..., :q, :], bmw[..., :q, :], c, [p, p, p, 0])
+        bottom = self._terms(idx[..., h - q :, :], dw[..., h - q :, :], bpw[..., h - q :, :], bmw[..., h - q :, :], c, [p, p, 0, p])
+        left = self._terms(idx[..., :q], dw[..., :q], bpw[..., :q], bmw[..., :q], c, [p, 0, p, p])
+        right = self._terms(idx[..., w - q :], dw[..., w - q :], bpw[..., w - q :], bmw[..., w - q :], c, [0, p, p, p])
         if g.requires_grad:
             g = g.clone()  # relu's backward needs its own output intact
         g[:, :p, :] = top
@@ -141,11 +144,17 @@ class Grouping(nn.Module):
         g[:, :, w - p :] = right
         return g
 
-    def forward(self, bp: Tensor, bm: Tensor) -> Tensor:
+    def winners(self, bp: Tensor, bm: Tensor) -> Tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Winner-take-all over orientations, pixel by pixel (any block of rows on its own).
+
+        Returns:
+            idx (B, S, 1, H, W) int64, the winning orientation (ties: the lowest index);
+            its δ = B⁺ − B⁻, B⁺ and B⁻, each (B, S, 1, H, W).
+        """
         b, s, n, h, w = bp.shape[0], bp.shape[1], bp.shape[2], bp.shape[3], bp.shape[4]
         delta = bp - bm
-        # Winner-take-all over orientations by running comparisons (strict '>': ties keep the
-        # lowest orientation index); far cheaper than argmax over a short middle axis.
+        # Running comparisons (strict '>': ties keep the lowest orientation index); far cheaper
+        # than argmax over a short middle axis.
         mag = delta.abs()
         best = mag[:, :, 0]
         won = torch.zeros(b, s, h, w, dtype=torch.uint8, device=bp.device)
@@ -153,21 +162,28 @@ class Grouping(nn.Module):
             m_o = mag[:, :, o]
             won.masked_fill_(m_o > best, o)
             best = torch.maximum(best, m_o)
-        del mag, best
         idx = won.unsqueeze(2).long()
-        dw = delta.gather(2, idx)
-        del delta
+        return idx, delta.gather(2, idx), bp.gather(2, idx), bm.gather(2, idx)
+
+    def group(self, idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor) -> Tensor:
+        """G of the level from the winners' planes (:meth:`winners`): (B, S, H, W)."""
+        b, s, h, w = dw.shape[0], dw.shape[1], dw.shape[3], dw.shape[4]
+        n = self.n_orient
         # Constant padding value of each inhibitory map: its maximum over the whole level, i.e.
         # per (orientation, sign) the maximum of the winner's B∓ where it wins with that sign
         # (0 where it never does; B± >= 0). One scatter-max over the pixels.
         sel = torch.where(dw > 0, idx, idx + n).reshape(b * s, h * w)
-        val = torch.where(dw > 0, bm.gather(2, idx), torch.where(dw < 0, bp.gather(2, idx), torch.zeros_like(dw)))
-        c = torch.zeros(b * s, 2 * n, dtype=bp.dtype, device=bp.device)
+        val = torch.where(dw > 0, bmw, torch.where(dw < 0, bpw, torch.zeros_like(dw)))
+        c = torch.zeros(b * s, 2 * n, dtype=dw.dtype, device=dw.device)
         c = c.scatter_reduce(1, sel, val.reshape(b * s, h * w), reduce="amax", include_self=True)
         c = (self.w_b * c).reshape(b * s, 2 * n, 1, 1)
-        if self._use_fft(bp, h, w):
-            g = self._fast(bp, bm, idx, dw, c)
+        if self._use_fft(dw, h, w):
+            g = self._fast(idx, dw, bpw, bmw, c)
         else:
             p = self.pad
-            g = self._terms(bp, bm, idx, dw, c, [p, p, p, p])
+            g = self._terms(idx, dw, bpw, bmw, c, [p, p, p, p])
         return g.reshape(b, s, h, w)
+
+    def forward(self, bp: Tensor, bm: Tensor) -> Tensor:
+        idx, dw, bpw, bmw = self.winners(bp, bm)
+        return self.group(idx, dw, bpw, bmw)
