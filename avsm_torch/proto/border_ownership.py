@@ -117,23 +117,33 @@ class BorderOwnership(nn.Module):
         self.n_orient = kp.shape[0]
         self.pad = half
         self.base = float(scale_weight_base)
+        # a power of two (½ by default): its powers scale exactly
+        self.base_is_pow2 = self.base > 0.0 and math.frexp(self.base)[0] == 0.5
         self.alpha = float(alpha)
         self.w_opp = float(w_opp)
         self.resize = MatlabResize()
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})
 
-    def side_activity(self, light: Tensor, dark: Tensor) -> Tensor:
-        """Side products of one level, (B, S, P, H, W): P = 2·n_orient (fast) or 4·n_orient."""
+    def side_activity(self, light: Tensor, dark: Tensor, scale: float = 1.0) -> Tensor:
+        """Side products of one level times ``scale``, (B, S, P, H, W): P = 2·n_orient (fast)
+        or 4·n_orient. A power-of-two scale (the cross-scale weights base^(l-1) with the
+        default base ½) is applied to the two input planes instead of the P outputs: scaling
+        by 2^k is exact, so the bits are those of scaling the outputs."""
         b, s, h, w = light.shape[0], light.shape[1], light.shape[2], light.shape[3]
         if self.fast:
             x = torch.stack([light - dark, light + dark], 2)
         else:
             x = torch.stack([light, dark], 2)
         x = x.reshape(b * s, 2, h, w)
+        on_input = scale != 1.0 and self.base_is_pow2 and scale == self.base ** round(math.log(scale) / math.log(self.base))
+        if on_input:
+            x = x * scale
         if self._use_fft(h, w):
             y = self.spectral(x, "same")
         else:
             y = correlate2d(x, self.weight, padding=self.pad)
+        if scale != 1.0 and not on_input:
+            y = y * scale
         return y.reshape(b, s, self.weight.shape[0], h, w)
 
     def _use_fft(self, h: int, w: int) -> bool:
@@ -177,10 +187,10 @@ class BorderOwnership(nn.Module):
         offset = 0
         for l in range(levels):
             with torch.autograd.profiler.record_function("avsm.bo.side_activity"):
-                v = self.side_activity(light[l], dark[l])
+                v = self.side_activity(light[l], dark[l], self.base**l)
             n_px = sizes[l][0] * sizes[l][1]
             # written already weighted by base^(l-1) (autograd-safe: CopySlices)
-            table[offset : offset + n_px].copy_(v.reshape(planes, n_px).t()).mul_(self.base**l)
+            table[offset : offset + n_px].copy_(v.reshape(planes, n_px).t())
             offset += n_px
         return SideTable(table, sizes, lead + [int(self.weight.shape[0])])
 
