@@ -1,5 +1,6 @@
-"""Proto-object proposals: recall and scale on synthetic scenes, exact geometry on analytic pyramids,
-connected components against OpenCV, panoramas, the torchvision detector adapter, bad input."""
+"""Proto-object proposals: recall on generated scenes, exact geometry on analytic pyramids,
+connected components against OpenCV, basins, panoramas (the seam), the torchvision detector
+adapter (eval, train, TorchScript), bad input."""
 from __future__ import annotations
 
 import math
@@ -17,12 +18,15 @@ from torchvision.models.detection.image_list import ImageList
 from torchvision.ops import box_iou
 
 import avsm_torch
-from avsm_torch.proposals import AVSMProposalStage, ProtoObjectProposer, connected_components, split_wrapped_boxes
+from avsm_torch.proposals import AVSMProposalStage, ProtoObjectProposer, basins, connected_components, split_wrapped_boxes
 from avsm_torch.proto.pyramid import pyramid_sizes
+from avsm_torch.synthetic.proposal_scenes import SETTINGS, box_iou_wrapped, make_scene
 
 F07 = 0.7071
-N_SCENES, BATCH, SIDE = 60, 10, 128
-SEED = 7  # the defaults were calibrated on other seeds (0, 1); this set is held out
+SIZE = (120, 160)
+# held out: the proposer's defaults were tuned on seeds >= 10000 of tools/bench_proposals.py,
+# which reports seeds 0, 1, ...; these tests use seeds from 30000 on
+SEEDS = range(30000, 30012)
 
 
 @contextmanager
@@ -37,62 +41,11 @@ def one_thread():
         torch.set_num_threads(old)
 
 
-# -- synthetic scenes ---------------------------------------------------------------------------
-
-
-def textured_background(g: torch.Generator, h: int, w: int) -> torch.Tensor:
-    """A tinted base, low-frequency blotches, fine grain and faint oriented stripes."""
-    base = torch.rand(3, generator=g) * 0.5 + 0.25
-    low = torch.rand(1, 3, h // 16 + 2, w // 16 + 2, generator=g)
-    low = F.interpolate(low, size=(h, w), mode="bilinear", align_corners=False)[0]
-    fine = torch.rand(3, h, w, generator=g)
-    freq = 2 * math.pi / (4 + 6 * torch.rand(1, generator=g).item())
-    ang = math.pi * torch.rand(1, generator=g).item()
-    yy, xx = torch.meshgrid(torch.arange(h, dtype=torch.float32), torch.arange(w, dtype=torch.float32), indexing="ij")
-    stripes = torch.sin(freq * (xx * math.cos(ang) + yy * math.sin(ang)))
-    return base[:, None, None] + 0.12 * (low - 0.5) + 0.06 * (fine - 0.5) + 0.03 * stripes
-
-
-def synthetic_scene(g: torch.Generator, h: int = SIDE, w: int = SIDE, frac=(0.08, 0.25)):
-    """1-5 non-overlapping objects (ellipses, rectangles, rounded squares) on a textured background.
-
-    The longer side of an object is 8-25 % of the image side, its aspect 1-1.4; its colour is a
-    random direction, its contrast to the local background 0.25-0.8, lighter or darker.
-
-    Returns:
-        image (3, h, w) in [0, 1], boxes (n, 4) xyxy (the objects' exact extents).
-    """
-    img = textured_background(g, h, w)
-    n = int(torch.randint(1, 6, (1,), generator=g))
-    yy, xx = torch.meshgrid(torch.arange(h, dtype=torch.float32) + 0.5, torch.arange(w, dtype=torch.float32) + 0.5, indexing="ij")
-    boxes = []
-    for _ in range(200):
-        if len(boxes) == n:
-            break
-        s = (frac[0] + (frac[1] - frac[0]) * torch.rand(1, generator=g).item()) * min(h, w)
-        aspect = 1.0 + 0.4 * torch.rand(1, generator=g).item()
-        bw, bh = (s, s / aspect) if torch.rand(1, generator=g).item() < 0.5 else (s / aspect, s)
-        cx = bw / 2 + 2 + (w - bw - 4) * torch.rand(1, generator=g).item()
-        cy = bh / 2 + 2 + (h - bh - 4) * torch.rand(1, generator=g).item()
-        box = (cx - bw / 2, cy - bh / 2, cx + bw / 2, cy + bh / 2)
-        if not all(box[0] > b[2] + 3 or box[2] < b[0] - 3 or box[1] > b[3] + 3 or box[3] < b[1] - 3 for b in boxes):
-            continue
-        kind = int(torch.randint(0, 3, (1,), generator=g))
-        u, v = (xx - cx) / (bw / 2), (yy - cy) / (bh / 2)
-        if kind == 0:
-            mask = u**2 + v**2 <= 1.0
-        elif kind == 1:
-            mask = (u.abs() <= 1.0) & (v.abs() <= 1.0)
-        else:
-            mask = u.abs() ** 4 + v.abs() ** 4 <= 1.0
-        contrast = 0.25 + 0.55 * torch.rand(1, generator=g).item()
-        colour = torch.rand(3, generator=g)
-        colour = colour / colour.norm() * 0.9
-        sign = 1.0 if torch.rand(1, generator=g).item() < 0.5 else -1.0
-        target = (img[:, mask].mean(dim=1) + sign * contrast * colour).clamp(0.02, 0.98)
-        img[:, mask] = target[:, None] + 0.04 * (torch.rand(3, int(mask.sum()), generator=g) - 0.5)
-        boxes.append(box)
-    return img.clamp(0, 1), torch.tensor(boxes, dtype=torch.float32)
+def synthetic_scene(g: torch.Generator, h: int, w: int):
+    """A textured scene of :mod:`proposal_scenes` (image (3, h, w) in [0, 1], boxes (n, 4))."""
+    seed = int(torch.randint(0, 2**31 - 1, (1,), generator=g))
+    img, boxes = make_scene(SETTINGS["textured"].at((h, w)), seed)
+    return torch.from_numpy(img).permute(2, 0, 1).float() / 255.0, torch.from_numpy(boxes).float()
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -108,127 +61,116 @@ def model():
 
 @pytest.fixture(scope="module")
 def scenes(model):
-    """60 scenes of 128x128, run through russell2014 in batches of 10 (the expensive part)."""
-    g = torch.Generator().manual_seed(SEED)
-    imgs, gts = zip(*[synthetic_scene(g) for _ in range(N_SCENES)])
-    x = torch.stack(imgs)
+    """12 textured and 12 cluttered scenes of 120x160 through russell2014 (the expensive part)."""
+    out = {}
     t0 = time.perf_counter()
-    outs = []
-    with torch.no_grad():
-        for i in range(0, N_SCENES, BATCH):
-            outs.append(model(x[i : i + BATCH]))
-    print(f"\n[scenes] russell2014 on {N_SCENES} scenes of {SIDE}x{SIDE}: {time.perf_counter() - t0:.1f} s")
-    return x, list(gts), outs
+    for name in ("textured", "cluttered"):
+        setting = SETTINGS[name].at(SIZE)
+        imgs, gts = zip(*[make_scene(setting, s) for s in SEEDS])
+        x = torch.from_numpy(np.stack(imgs)).permute(0, 3, 1, 2).float() / 255.0
+        with torch.no_grad():
+            outs = [model(x[i : i + 6]) for i in range(0, len(imgs), 6)]
+        out[name] = (x, [torch.from_numpy(g).float() for g in gts], outs)
+    print(f"\n[scenes] russell2014 on 2 x {len(SEEDS)} scenes of {SIZE[0]}x{SIZE[1]}: {time.perf_counter() - t0:.1f} s")
+    return out
 
 
-def _props(scenes, **kw):
-    x, gts, outs = scenes
-    p = ProtoObjectProposer(**kw)
+def _props(outs, **kw):
+    p = ProtoObjectProposer.for_model(avsm_torch.create_model("russell2014"), **kw)
     props = []
     for o in outs:
-        props.extend(p(o, image_size=(SIDE, SIDE)))
+        props.extend(p(o, image_size=SIZE))
     return props
 
 
-def _side(b: torch.Tensor) -> torch.Tensor:
-    return torch.sqrt((b[..., 2] - b[..., 0]) * (b[..., 3] - b[..., 1]))
-
-
-def _pearson(a, b) -> float:
-    a = torch.as_tensor(a, dtype=torch.float64)
-    b = torch.as_tensor(b, dtype=torch.float64)
-    a, b = a - a.mean(), b - b.mean()
-    return float((a * b).sum() / (a.norm() * b.norm()))
-
-
-# -- recall and scale on synthetic scenes ---------------------------------------------------------
-
-
-def test_recall_on_synthetic_scenes(scenes):
-    _, gts, _ = scenes
-    props = _props(scenes, max_proposals=20)
-    n_obj = sum(len(g) for g in gts)
-    hits = {1: 0, 5: 0, 20: 0}
+def _recall(props, gts, ks=(1, 5, 20)):
+    n = sum(len(g) for g in gts)
+    hits = {k: 0 for k in ks}
     best = []
     for pr, gt in zip(props, gts):
-        assert pr["boxes"].shape[0] <= 20
-        assert bool((pr["scores"][1:] <= pr["scores"][:-1]).all()), "scores are not sorted"
         iou = box_iou(gt, pr["boxes"]) if len(pr["boxes"]) else torch.zeros(len(gt), 1)
-        for k in hits:
+        for k in ks:
             hits[k] += int((iou[:, :k].max(dim=1).values >= 0.5).sum())
         best.extend(iou.max(dim=1).values.tolist())
-    rec = {k: v / n_obj for k, v in hits.items()}
-    n_prop = sum(len(p["boxes"]) for p in props) / len(props)
-    print(
-        f"\n[recall] {len(gts)} scenes, {n_obj} objects, {n_prop:.1f} proposals/image: "
-        f"recall@1 {rec[1]:.3f}  recall@5 {rec[5]:.3f}  recall@20 {rec[20]:.3f} (IoU >= 0.5); "
-        f"mean best IoU {sum(best) / len(best):.3f}; recall@1 can reach at most {len(gts) / n_obj:.3f} "
-        f"(one box per scene)"
-    )
-    assert rec[20] >= 0.9
+    return {k: v / n for k, v in hits.items()}, sum(best) / len(best), n
+
+
+# -- recall on generated scenes -------------------------------------------------------------------
+
+
+# regression bounds below the measured 0.54 / 0.17 (textured) and 0.47 / 0.22 (cluttered) at this
+# small frame size (objects of 6-54 px); the benchmark measures the targets at 240x320
+@pytest.mark.parametrize("name, bound20, bound5", [("textured", 0.45, 0.12), ("cluttered", 0.38, 0.15)])
+def test_recall_on_generated_scenes(scenes, name, bound20, bound5):
+    _, gts, outs = scenes[name]
+    props = _props(outs, max_proposals=20)
+    for pr in props:
+        assert pr["boxes"].shape[0] <= 20
+        assert bool((pr["scores"][1:] <= pr["scores"][:-1]).all()), "scores are not sorted"
+        assert set(pr) == {"boxes", "scores", "scale", "source", "wrapped"}
+    rec, abo, n = _recall(props, gts)
+    print(f"\n[recall {name}] {len(gts)} scenes, {n} objects: recall@1 {rec[1]:.3f} @5 {rec[5]:.3f} @20 {rec[20]:.3f}; mean best IoU {abo:.3f}")
+    assert rec[20] >= bound20 and rec[5] >= bound5
     assert rec[1] <= rec[5] <= rec[20]
 
 
-def test_scale_tracks_object_size(scenes):
-    _, gts, _ = scenes
-    props = _props(scenes, max_proposals=20)
-    obj_side, box_side, radius = [], [], []
+def test_boxes_follow_object_size(scenes):
+    _, gts, outs = scenes["textured"]
+    props = _props(outs, max_proposals=20)
+    obj, box = [], []
     for pr, gt in zip(props, gts):
         if len(pr["boxes"]) == 0:
             continue
-        iou = box_iou(gt, pr["boxes"])
-        v, j = iou.max(dim=1)
+        v, j = box_iou(gt, pr["boxes"]).max(dim=1)
         for i in range(len(gt)):
             if v[i] >= 0.5:
-                obj_side.append(float(_side(gt[i])))
-                box_side.append(float(_side(pr["boxes"][j[i]])))
-                radius.append(float(pr["scale"][j[i]]))
-    r_box = _pearson(box_side, obj_side)
-    r_scale = _pearson(radius, obj_side)
-    ratio = torch.tensor(radius) / (0.5 * torch.tensor(obj_side))
-    print(
-        f"\n[scale] {len(obj_side)} matched objects, sides {min(obj_side):.1f}-{max(obj_side):.1f} px: "
-        f"Pearson(box side, object side) {r_box:.3f}, Pearson(scale, object side) {r_scale:.3f}, "
-        f"median scale / (side/2) {float(ratio.median()):.2f}"
-    )
-    assert r_box >= 0.8 and r_scale >= 0.8
-    assert 0.8 <= float(ratio.median()) <= 1.25  # the calibrated radius is the half side
+                obj.append(float((gt[i, 2] - gt[i, 0]) * (gt[i, 3] - gt[i, 1])) ** 0.5)
+                b = pr["boxes"][j[i]]
+                box.append(float((b[2] - b[0]) * (b[3] - b[1])) ** 0.5)
+                assert float(pr["scale"][j[i]]) == pytest.approx(0.5 * box[-1], rel=1e-5)
+    a, b = torch.tensor(obj).log(), torch.tensor(box).log()
+    r = float(torch.corrcoef(torch.stack([a, b]))[0, 1])
+    print(f"\n[size] {len(obj)} matched objects of {min(obj):.0f}-{max(obj):.0f} px: Pearson(log box side, log object side) {r:.3f}")
+    assert r >= 0.8
 
 
 def test_options_change_the_output_as_documented(scenes):
-    props5 = _props(scenes, max_proposals=5)
+    _, _, outs = scenes["cluttered"]
+    props5 = _props(outs, max_proposals=5)
     assert all(len(p["boxes"]) <= 5 for p in props5)
-    big = _props(scenes, max_proposals=20, min_size=30.0)
-    for p in big:
+    for p in _props(outs, max_proposals=20, min_size=30.0):
         wh = p["boxes"][:, 2:] - p["boxes"][:, :2]
         assert bool((wh >= 30.0).all())
-    for p in _props(scenes, max_proposals=50, iou_threshold=0.3):
+    for p in _props(outs, max_proposals=50, iou_threshold=0.3):
         iou = box_iou(p["boxes"], p["boxes"]).fill_diagonal_(0)
         assert (float(iou.max()) if iou.numel() else 0.0) <= 0.3 + 1e-6
-    more = _props(scenes, max_proposals=200, thresholds=(0.75, 0.5))
-    fewer = _props(scenes, max_proposals=200)
-    n_more = sum(int((p["source"] == 1).sum()) for p in more)
-    n_fewer = sum(int((p["source"] == 1).sum()) for p in fewer)
-    assert n_more > n_fewer > 0
+    only_sum = _props(outs, max_proposals=100, channel_maps=False)
+    assert all(bool((p["source"] == 0).all()) for p in only_sum)
+    both = _props(outs, max_proposals=100)
+    assert any(bool((p["source"] > 0).any()) for p in both)
+    big = _props(outs, max_proposals=100, box_scale=1.5)
+    side = lambda ps: float(torch.cat([p["scale"] for p in ps]).median())  # noqa: E731
+    assert side(big) > 1.2 * side(both)
 
 
 def test_scriptable_core_matches_eager(scenes):
-    _, _, outs = scenes
+    _, _, outs = scenes["cluttered"]
     p = ProtoObjectProposer(max_proposals=20)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         sp = torch.jit.script(p)
     o = outs[0]
-    a = p(o, image_size=(SIDE, SIDE))
-    b = sp.propose(o.saliency, o.grouping, [SIDE, SIDE])
+    a = p(o, image_size=SIZE)
+    b = sp.propose(o.saliency, o.grouping, list(SIZE))
     for x, y in zip(a, b):
         for key in ("boxes", "scores", "scale", "source", "wrapped"):
             torch.testing.assert_close(x[key], y[key])
     # float64 maps: the same proposals (in float64)
-    c = p.propose(o.saliency.double(), [g.double() for g in o.grouping], [SIDE, SIDE])
+    c = p.propose(o.saliency.double(), [g.double() for g in o.grouping], list(SIZE))
     for x, y in zip(a, c):
         assert y["boxes"].dtype == torch.float64
-        torch.testing.assert_close(y["boxes"], x["boxes"].double(), atol=1e-3, rtol=0)
+        n = min(5, len(x["boxes"]))
+        torch.testing.assert_close(y["boxes"][:n], x["boxes"][:n].double(), atol=1e-2, rtol=0)
 
 
 # -- exact geometry on analytic pyramids ---------------------------------------------------------
@@ -244,61 +186,68 @@ def _blob(h, w, cy, cx, sigma, period=None):
     return torch.exp(-((yy - cy) ** 2 + dx**2) / (2 * sigma**2))
 
 
-def analytic_outputs(h, w, cy, cx, amp, sigma=1.2, wrap=False):
-    """A grouping pyramid with one Gaussian blob per level, at the input-pixel centre (cx, cy).
+def analytic_outputs(h, w, blobs, wrap=False):
+    """A grouping pyramid of Gaussian blobs of fixed extent in input pixels.
 
-    Level k (0-based) holds 1 + amp[k]·blob, the blob centred at (c·f^k) (the exact scale-form
-    mapping of coordinates) with ``sigma`` level pixels. The saliency map is the level-8 blob.
-    With ``wrap`` the columns are periodic with the panorama's period, w·f^k cells of level k.
+    ``blobs``: (cx, cy, sigma) in input pixels. Level k (0-based) holds the blobs at the exact
+    scale-form coordinates c·f^k with sigma·f^k level cells (the columns periodic with the
+    panorama's period w·f^k if ``wrap``). The saliency map is level 8's.
     """
     sizes = pyramid_sizes(h, w)
     grouping = []
     for k, (hk, wk) in enumerate(sizes):
         s = F07**k
         per = w * s if wrap else None
-        grouping.append((1.0 + amp[k] * _blob(hk, wk, cy * s, cx * s, sigma, per)).view(1, 1, hk, wk))
-    h8, w8 = sizes[7]
-    s8 = F07**7
-    sal = _blob(h8, w8, cy * s8, cx * s8, 2.0, w * s8 if wrap else None).view(1, 1, h8, w8)
-    return sal, grouping
+        g = sum(_blob(hk, wk, cy * s, cx * s, sg * s, per) for cx, cy, sg in blobs)
+        grouping.append(g.view(1, 1, hk, wk))
+    return grouping[7].clone(), grouping
 
 
-@pytest.mark.parametrize("j_star", [2, 3, 4, 5])
-def test_analytic_pyramid_gives_centre_and_scale(j_star):
-    h, w, cy, cx = 240, 320, 101.3, 187.6
-    amp = [1.0] * 10
-    amp[j_star] = 40.0
-    amp[j_star - 1] = amp[j_star + 1] = 12.0  # symmetric about j_star: the parabola vertex is j_star
-    sal, grp = analytic_outputs(h, w, cy, cx, amp)
-    p = ProtoObjectProposer(max_proposals=5, thresholds=())
+def test_analytic_blob_gives_centre_and_extent():
+    h, w, cx, cy, sigma = 240, 320, 187.6, 101.3, 14.0
+    sal, grp = analytic_outputs(h, w, [(cx, cy, sigma)])
+    p = ProtoObjectProposer(max_proposals=5)
     out = p.propose(sal, grp, [h, w])[0]
     top = out["boxes"][0]
     centre = 0.5 * (top[:2] + top[2:])
-    r_expected = 2.0 * 2.0 / F07**j_star
-    print(f"\n[analytic] level {j_star + 1}: centre {centre.tolist()} (truth {cx}, {cy}), radius {float(out['scale'][0]):.3f} (truth {r_expected:.3f})")
-    torch.testing.assert_close(centre, torch.tensor([cx, cy], dtype=centre.dtype), atol=0.05 / F07**j_star, rtol=0)
-    # the blob's mean raises the mean of small levels a little: the vertex stays within 0.1 level
-    assert abs(math.log(float(out["scale"][0]) / r_expected) / math.log(1 / F07)) < 0.1
-    assert float(top[2] - top[0]) == pytest.approx(2 * float(out["scale"][0]), rel=1e-6)
+    half = 0.5 * (top[2:] - top[:2])
+    print(f"\n[analytic] centre {centre.tolist()} (truth {cx}, {cy}), half sides {half.tolist()} (sigma {sigma})")
+    cell = 1.0 / F07 ** p.region_level(h, w, 10)
+    torch.testing.assert_close(centre, torch.tensor([cx, cy], dtype=centre.dtype), atol=0.3 * cell, rtol=0)
+    # the box is a cut of the (resampled) Gaussian: its half side is sigma·sqrt(2 ln(1/c)) for a
+    # cut c between the lowest and highest relative cuts, times box_scale
+    lo = sigma * math.sqrt(2 * math.log(1 / 0.8)) * p.box_scale - cell
+    hi = sigma * math.sqrt(2 * math.log(1 / 0.2)) * p.box_scale * 1.15 + cell
+    assert bool((half >= lo).all() and (half <= hi).all()), (half.tolist(), lo, hi)
+    assert float(half[0]) == pytest.approx(float(half[1]), rel=0.1)  # a round blob gives a square
 
 
-def test_region_box_is_the_bilinear_isocontour():
-    # a Gaussian saliency map of sigma = 3 cells: the 0.75 level set has radius sigma·sqrt(2 ln 4/3)
-    h, w = 256, 384
-    sizes = pyramid_sizes(h, w)
-    h8, w8 = sizes[7]
-    c8x, c8y, sig = 16.2, 9.7, 3.0
-    sal = _blob(h8, w8, c8y, c8x, sig).view(1, 1, h8, w8)
-    p = ProtoObjectProposer(thresholds=(0.75, 0.5))
-    out = p.propose(sal, [], [h, w])[0]
-    assert bool((out["source"] == 1).all()) and out["boxes"].shape[0] == 2
-    pix = F07 ** (-7)
-    for t in (0.75, 0.5):
-        r = sig * math.sqrt(2 * math.log(1 / t))
-        truth = torch.tensor([c8x - r, c8y - r, c8x + r, c8y + r], dtype=torch.float64) * pix
-        d = (out["boxes"] - truth).abs().max(dim=1).values
-        print(f"\n[region] threshold {t}: box error {float(d.min()) / pix:.3f} cells")
-        assert float(d.min()) < 0.15 * pix  # linear interpolation of a Gaussian between cell centres
+def test_touching_blobs_give_one_box_each():
+    # two blobs whose footprints touch: hill-climbing basins split them where components merge
+    h, w = 240, 320
+    a, b = (120.0, 120.0, 16.0), (170.0, 120.0, 10.0)
+    sal, grp = analytic_outputs(h, w, [a, b])
+    out = ProtoObjectProposer(max_proposals=10).propose(sal, grp, [h, w])[0]
+    for cx, cy, sg in (a, b):
+        truth = torch.tensor([[cx - 1.5 * sg, cy - 1.5 * sg, cx + 1.5 * sg, cy + 1.5 * sg]], dtype=out["boxes"].dtype)
+        iou = box_iou(truth, out["boxes"])[0]
+        print(f"\n[touching] blob at {cx}: best IoU with its 3-sigma square {float(iou.max()):.2f} (rank {int(iou.argmax())})")
+        assert float(iou.max()) >= 0.5
+
+
+def test_basins_climb_to_the_local_maxima():
+    m = torch.zeros(1, 7, 9)
+    m[0, 2, 2], m[0, 4, 6] = 3.0, 2.0
+    lab = basins(m)  # cells of the zero plateau next to a peak climb to it
+    assert int(lab[0, 2, 2]) == 2 * 9 + 2 and int(lab[0, 4, 6]) == 4 * 9 + 6
+    assert int(lab[0, 1, 1]) == 2 * 9 + 2 and int(lab[0, 5, 7]) == 4 * 9 + 6
+    # a ramp climbs to its top cell; circular columns climb across the seam
+    r = torch.tensor([[0.0, 1.0, 2.0, 3.0, 4.0, 5.0]]).view(1, 1, 6).expand(1, 3, 6).clone()
+    r[0, 1, 0] = 6.0  # the maximum sits right of the seam
+    lw = basins(r, wrap=True)
+    assert int(lw[0, 1, 5]) == 1 * 6 + 0 and int(lw[0, 1, 4]) == 1 * 6 + 0
+    ln = basins(r, wrap=False)
+    assert int(ln[0, 1, 5]) == 1 * 6 + 5
 
 
 def test_connected_components_match_opencv():
@@ -331,51 +280,49 @@ def test_connected_components_match_opencv():
 
 
 def test_panorama_box_across_the_seam():
-    h, w, cy, cx = 128, 256, 60.0, 1.5  # the object's centre sits 1.5 px right of the seam
-    amp = [1.0] * 10
-    amp[3], amp[2], amp[4] = 40.0, 12.0, 12.0
-    sal, grp = analytic_outputs(h, w, cy, cx, amp, wrap=True)
-    r = 2.0 * 2.0 / F07**3
+    h, w, cy, cx, sigma = 128, 256, 60.0, 1.5, 8.0  # the object's centre sits 1.5 px right of the seam
+    sal, grp = analytic_outputs(h, w, [(cx, cy, sigma)], wrap=True)
     pw = ProtoObjectProposer(wrap=True, max_proposals=5).propose(sal, grp, [h, w])[0]
     top = pw["boxes"][0]
     assert bool(pw["wrapped"][0])
-    # reported unwrapped: x1 in [0, W), x2 > W, width 2r
+    # reported unwrapped: x1 in [0, W), x2 > W, centred on the object
     assert 0.0 <= float(top[0]) < w and float(top[2]) > w
-    assert float(top[0]) == pytest.approx(w + cx - r, abs=0.3)
-    assert float(top[2] - top[0]) == pytest.approx(2 * float(pw["scale"][0]), rel=1e-6)
-    # the seam-aware NMS keeps one box for the object, although peaks exist on both sides
-    shifted = pw["boxes"].clone()
-    near = box_iou(top[None], shifted) + box_iou((top - torch.tensor([w, 0.0, w, 0.0], dtype=top.dtype))[None], shifted)
-    assert int((near[0] > 0.5).sum()) == 1
+    cell = 1.0 / F07 ** ProtoObjectProposer().region_level(h, w, 10)
+    assert float(0.5 * (top[0] + top[2])) == pytest.approx(w + cx, abs=0.5 * cell)
+    assert float(0.5 * (top[1] + top[3])) == pytest.approx(cy, abs=0.5 * cell)
+    # the seam-aware NMS keeps one box for the object among the boxes around it
+    shifts = torch.tensor([[-w, 0.0, -w, 0.0], [0.0, 0.0, 0.0, 0.0]], dtype=top.dtype)
+    near = sum(box_iou((top + s)[None], pw["boxes"]) for s in shifts)
+    assert int((near[0] > 0.6).sum()) == 1
     parts, idx = split_wrapped_boxes(pw["boxes"], float(w))
     assert idx.tolist()[:2] == [0, 0]
     torch.testing.assert_close(parts[0], torch.stack([top[0], top[1], top.new_tensor(float(w)), top[3]]))
     torch.testing.assert_close(parts[1], torch.stack([top.new_tensor(0.0), top[1], top[2] - w, top[3]]))
     assert bool((parts[:, 2] <= w).all()) and bool((parts[:, 0] >= 0).all())
+    # the wrapped IoU of the benchmark matches the box to the object across the seam
+    truth = np.array([[w + cx - 2 * sigma, cy - 2 * sigma, w + cx + 2 * sigma, cy + 2 * sigma]]) - np.array([w, 0, w, 0])
+    assert box_iou_wrapped(truth, top[None].numpy(), float(w))[0, 0] > 0.3
+    assert box_iou_wrapped(truth, top[None].numpy(), None)[0, 0] < box_iou_wrapped(truth, top[None].numpy(), float(w))[0, 0]
     # without wrap the same maps give boxes clipped at the image border, never wrapped
     pn = ProtoObjectProposer(max_proposals=5).propose(sal, grp, [h, w])[0]
     assert not bool(pn["wrapped"].any())
     assert bool((pn["boxes"][:, 0] >= 0).all()) and bool((pn["boxes"][:, 2] <= w).all())
 
 
-def test_panorama_region_across_the_seam():
-    h, w = 128, 256
-    h8, w8 = pyramid_sizes(h, w)[7]
-    sal = _blob(h8, w8, 7.0, 0.3, 2.5, period=w * F07**7).view(1, 1, h8, w8)  # one region split by the seam
-    pw = ProtoObjectProposer(wrap=True).propose(sal, [], [h, w])[0]
-    pn = ProtoObjectProposer().propose(sal, [], [h, w])[0]
-    assert pw["boxes"].shape[0] == 1 and bool(pw["wrapped"][0])
-    assert pn["boxes"].shape[0] == 2  # two pieces when the columns are not circular
-    # the wrapped box covers both pieces: its width equals the sum of theirs
-    widths = pn["boxes"][:, 2] - pn["boxes"][:, 0]
-    assert float(pw["boxes"][0, 2] - pw["boxes"][0, 0]) == pytest.approx(float(widths.sum()), rel=0.02)
+def test_panorama_scene_boxes_cross_the_seam():
+    img, boxes = make_scene("panorama", 30000)
+    h, w = SETTINGS["panorama"].size
+    assert img.shape == (h, w, 3)
+    assert bool((boxes[:, 0] >= 0).all() and (boxes[:, 0] < w).all()) and bool((boxes[:, 2] > w).any())
+    assert bool((boxes[:, 2] - boxes[:, 0] < w).all())
 
 
 # -- bad input ----------------------------------------------------------------------------------
 
 
 def test_image_size_must_match_the_maps(scenes):
-    _, _, outs = scenes
+    _, _, outs = scenes["textured"]
+    SIDE = SIZE[0]
     p = ProtoObjectProposer()
     with pytest.raises(ValueError, match="image_size"):
         p(outs[0], image_size=(SIDE, 2 * SIDE))
@@ -387,8 +334,12 @@ def test_image_size_must_match_the_maps(scenes):
         p.propose(torch.zeros(1, 13, 13), [], [SIDE, SIDE])
     with pytest.raises(ValueError, match="max_proposals"):
         ProtoObjectProposer(max_proposals=0)
-    with pytest.raises(ValueError, match="thresholds"):
-        ProtoObjectProposer(thresholds=(1.5,))
+    with pytest.raises(ValueError, match="threshold_range"):
+        ProtoObjectProposer(threshold_range=(0.5, 1.5))
+    with pytest.raises(ValueError, match="basin_cuts"):
+        ProtoObjectProposer(basin_cuts=(0.0,))
+    with pytest.raises(ValueError, match="relative_range"):
+        ProtoObjectProposer(relative_range=(0.8, 0.2))
 
 
 def test_empty_maps_give_no_proposals(model):

@@ -1,10 +1,10 @@
 """Region proposals from proto-objects, and their adapter for torchvision's two-stage detectors.
 
 - :class:`ProtoObjectProposer` (:mod:`.proposer`): boxes, scores and proto-object scales from a
-  model's grouping pyramid and saliency map.
+  model's grouping pyramid (regions of its across-scale sum on a finer level, ranked by contrast).
 - :class:`AVSMProposalStage` (:mod:`.detector`): ``detector.rpn = AVSMProposalStage(model)``.
 """
 from .detector import AVSMProposalStage
-from .proposer import ProtoObjectProposer, connected_components, split_wrapped_boxes
+from .proposer import ProtoObjectProposer, basins, connected_components, split_wrapped_boxes
 
-__all__ = ["ProtoObjectProposer", "AVSMProposalStage", "split_wrapped_boxes", "connected_components"]
+__all__ = ["ProtoObjectProposer", "AVSMProposalStage", "split_wrapped_boxes", "connected_components", "basins"]

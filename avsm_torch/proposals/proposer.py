@@ -1,59 +1,51 @@
-"""Proto-object region proposals: boxes from the grouping pyramid and the saliency map.
+"""Proto-object region proposals: boxes from the grouping pyramid, ranked by whole-object evidence.
 
-A grouping cell of level k (1-based) integrates border-ownership signals on an annulus of radius
-R0 = 2 pixels of that level, so a peak of the grouping activity marks the centre of a proto-object
-whose size follows from the level where the peak is strongest (Russell et al. 2014, ALGORITHM.md
-§7). Level-k coordinates map to input pixels through the pyramid's *scale form* resampling (§2.2):
-the continuous coordinate c (pixel centres at i + 0.5) of level k is c / f^(k-1) in the input, with
-f = 0.7071. This is the exact mapping; the size ratio H / H_k differs from it because of the
-ceiling in the level sizes (the coarse levels overhang the image: 13 level-8 rows span 147 input
-rows of a 128-row image).
+The model's output holds, per pyramid level k and channel c, the normalised grouping activity
+G_c^k = Σ_sub N(G^k_sub) (ALGORITHM.md §7); the saliency map is their across-scale sum at the
+collapse level (level 8, cells of 1/f^7 = 11.3 input pixels), too coarse to outline objects a few
+cells wide. The proposer builds the same across-scale sum on a finer *region level* m, chosen so
+that the image's short side has about ``region_cells`` cells (level 5, cells of 4 pixels, for a
+240-row frame), and reads proto-objects off it as connected regions:
 
-Two candidate sources feed one non-maximum suppression:
+1. **Region maps.** Every level is resampled onto level m through the pyramid's exact coordinate
+   mapping (the continuous coordinate c of level k is c·f^(m-k) on level m, §2.2), with a tent
+   kernel whose width follows the scale ratio (bilinear when upsampling, area-like when
+   downsampling). Per channel F_c = Σ_k G_c^k resampled, divided by its maximum; the region maps
+   are the channel sum F = Σ_c F_c (rescaled to a maximum of 1) and, with ``channel_maps``, each
+   F_c: an object salient in one channel only stays separate from its neighbours there.
+2. **Regions at every contrast.** Each map is cut at ``n_thresholds`` levels spaced geometrically
+   from ``threshold_range[0]`` to ``threshold_range[1]`` (of its maximum); the 8-connected
+   components (label propagation in torch) are the candidates. A component cut at level t whose
+   own peak is p is kept when t / p lies in ``relative_range``: it is then one proto-object's
+   footprint cut at a fraction of its own height, whatever its absolute salience (dim objects
+   are cut at low levels, bright ones at high levels). Its box is its extent on the bilinear
+   iso-contour (an edge cell's edge lies where the value interpolated towards its outside
+   neighbour crosses t), enlarged about its centre by ``box_scale`` (the cut lies inside the
+   object's outline), in input pixels.
+3. **Score.** score = p_rel^``peak_power`` · c^``contrast_power``, with p_rel the component's
+   peak on F relative to the image's maximum and c = 1 − (mean of F on a ring of relative width
+   ``ring`` around the box) / (mean of F inside the box), clamped to [0, 1]: a whole object is a
+   salient plateau with low surround, a fragment of a larger object or a box covering two
+   objects has salient surround. Boxes that reach into the padding beyond the image (the coarse
+   levels overhang it) are measured on the map part inside.
+4. **NMS** at ``iou_threshold`` (across the seam for panoramas), then the first
+   ``max_proposals``.
 
-- **grouping peaks** (``source`` 0). Per level k the grouping activity is normalised per channel by
-  its mean over the level and summed over the channels: Â_k = Σ_c G_c / mean(G_c). (The model's
-  per-level N has already stretched every level to the same peak range, so the raw peak value does
-  not select a scale; relative to the level's mean activity it does, and dividing per channel lets
-  a channel that sees an object weakly still count.) Peaks are 3×3 local maxima of Â_k above
-  ``peak_threshold`` · max Â_k, refined to sub-pixel precision by a parabola per axis. A peak's
-  scale is the level j where Â_j, sampled bilinearly at the peak's centre, is largest (a parabola
-  in j refines it). Peaks whose scale lies more than ``scale_tolerance`` levels from the level they
-  were found on are side lobes of other structures and are dropped. The proto-object radius is
-  ``radius_factor`` · R0 / f^(ŝ-1) input pixels and the box is the square centre ± radius. The
-  factor (default 2.0) is calibrated on synthetic scenes of known objects (median radius / half
-  side = 1.0): the winning level is about two half-octaves finer than the annulus geometry alone
-  predicts, because the border-ownership stage accumulates centre-surround activity of coarser
-  levels (§6.3).
-- **salient regions** (``source`` 1): 8-connected components of the rescaled saliency map
-  Lin_[0,1](S) above each threshold of ``thresholds`` (> 0.75 by default, §10), at the map's native
-  resolution. The box is the component's extent on the bilinear iso-contour: a boundary cell's edge
-  is placed where the value interpolated between its centre and its outside neighbour's centre
-  crosses the threshold. The radius is half the geometric mean of the box sides.
+Every tunable is a key of the zoo YAML's ``proposals:`` section; the defaults are the values the
+benchmark (``python tools/bench.py proposals``) chose on its tuning seeds.
 
-Scores combine the saliency with the grouping support: score = sqrt(s · g), with s the rescaled
-saliency Lin_[0,1](S) at a peak's centre (bilinear) or a region's maximum, and g the candidate's
-Â at its centre and scale divided by the largest such value in the image (g = 1 when the image has
-no grouping activity). A peak whose Â is largest on the finest level has no scale-space maximum
-inside the pyramid (on the synthetic scenes these are mostly the corners of larger objects, where
-the smallest annulus sees a convex piece of contour; genuine objects of radius <= 5 pixels are
-the rest): its score is multiplied by ``boundary_penalty`` (0.1), which ranks it after every
-interior maximum without removing it.
+Equirectangular panoramas (``wrap=True``): the columns are circular. Regions see across the
+0/2π seam, NMS measures overlap across it, and a box that crosses the seam is reported unwrapped:
+``x1`` in [0, W) and ``x2`` > W (at most x1 + W), with ``wrapped`` True; :func:`split_wrapped_boxes`
+cuts such boxes into their two parts. Because of the ceiling in the level sizes the coarse levels
+overhang the image (mirror-padded content, §2.1), so in this mode each level keeps only its columns
+whose centres lie inside [0, W) and treats those as circular; the seam then sits within one cell of
+its true place on every level. The models themselves pad by mirroring, not circularly, so their
+maps near the seam are not seamless; this option makes the proposer's own neighbourhoods, boxes
+and NMS periodic.
 
-The connected components are a label propagation in torch (iterated 3×3 max-pooling of labels
-inside the mask; no host round trip; checked against OpenCV in the tests), so the whole proposer is
-TorchScript-scriptable through :meth:`ProtoObjectProposer.propose` and runs on the maps' device.
-
-Equirectangular panoramas (``wrap=True``): the columns are circular. Peaks and components see
-across the 0/2π seam, NMS measures overlap across it, and a box that crosses the seam is reported
-unwrapped: ``x1`` in [0, W) and ``x2`` > W (at most x1 + W), with ``wrapped`` True;
-:func:`split_wrapped_boxes` cuts such boxes into their two parts at the seam. Because of the
-ceiling in the level sizes, the coarse levels overhang the image (level 8 of a 256-wide panorama
-has 24 columns spanning 271.5 input pixels, the overhang filled by the pyramid's mirror padding),
-so in this mode each level keeps only its columns whose centres lie inside [0, W) and treats those
-as circular; the seam then sits within one cell of its true place on every level. The models
-themselves pad by mirroring, not circularly, so their maps near the seam are not seamless; this
-option makes the proposer's own neighbourhoods, boxes and NMS periodic.
+Everything runs in torch on the maps' device, and :meth:`ProtoObjectProposer.propose` is
+TorchScript-scriptable.
 """
 from __future__ import annotations
 
@@ -65,11 +57,10 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torchvision.ops import batched_nms
 
-from ..ops.normalization import lin_rescale
 from ..ops.kernels import DEFAULT_R0
 from ..proto.pyramid import HALF_OCTAVE, pyramid_sizes
 
-__all__ = ["ProtoObjectProposer", "split_wrapped_boxes", "connected_components"]
+__all__ = ["ProtoObjectProposer", "split_wrapped_boxes", "connected_components", "basins"]
 
 
 def _pad_hw(x: Tensor, wrap: bool, value: float) -> Tensor:
@@ -80,52 +71,20 @@ def _pad_hw(x: Tensor, wrap: bool, value: float) -> Tensor:
     return F.pad(x, [1, 1, 1, 1], value=value)
 
 
-def _max3x3(x: Tensor, wrap: bool) -> Tensor:
-    """3×3 max filter of (B, 1, h, w) (outside the map counts as -inf; columns circular if wrap)."""
-    if wrap:
-        x = torch.cat([x[..., -1:], x, x[..., :1]], dim=-1)
-        return F.max_pool2d(x, kernel_size=3, stride=1, padding=[1, 0])
-    return F.max_pool2d(x, kernel_size=3, stride=1, padding=1)
-
-
-def _gather(x: Tensor, b: Tensor, iy: Tensor, ix: Tensor, wrap: bool) -> Tensor:
-    """x[b, 0, iy, ix] with rows clamped and columns clamped (or circular if wrap)."""
-    h, w = x.shape[-2], x.shape[-1]
-    iy = iy.clamp(0, h - 1)
-    ix = torch.remainder(ix, w) if wrap else ix.clamp(0, w - 1)
-    return x[b, 0, iy, ix]
-
-
-def _bilinear(x: Tensor, b: Tensor, u: Tensor, v: Tensor, wrap: bool) -> Tensor:
-    """Bilinear value of (B, 1, h, w) at continuous coordinates (u = column, v = row; centres i+0.5)."""
-    u = u - 0.5
-    v = v - 0.5
-    u0 = torch.floor(u)
-    v0 = torch.floor(v)
-    du = u - u0
-    dv = v - v0
-    iu = u0.long()
-    iv = v0.long()
-    a = _gather(x, b, iv, iu, wrap)
-    c = _gather(x, b, iv, iu + 1, wrap)
-    d = _gather(x, b, iv + 1, iu, wrap)
-    e = _gather(x, b, iv + 1, iu + 1, wrap)
-    return (a * (1 - du) + c * du) * (1 - dv) + (d * (1 - du) + e * du) * dv
-
-
-def _parabola_offset(lo: Tensor, mid: Tensor, hi: Tensor) -> Tensor:
-    """Vertex offset in [-0.5, 0.5] of the parabola through (-1, lo), (0, mid), (1, hi)."""
-    den = lo - 2.0 * mid + hi
-    off = torch.where(den < 0, 0.5 * (lo - hi) / torch.where(den < 0, den, -torch.ones_like(den)), torch.zeros_like(den))
-    return off.clamp(-0.5, 0.5)
+def _max3x3(x: Tensor) -> Tensor:
+    """3×3 maximum of a (B, 1, h + 2, w + 2) padded map: (B, 1, h, w), as two separable passes
+    (several times faster than ``max_pool2d`` on small maps on the CPU)."""
+    r = torch.maximum(torch.maximum(x[..., :-2], x[..., 1:-1]), x[..., 2:])
+    return torch.maximum(torch.maximum(r[..., :-2, :], r[..., 1:-1, :]), r[..., 2:, :])
 
 
 def connected_components(mask: Tensor, wrap: bool = False) -> Tensor:
     """8-connected component labels of a (B, h, w) boolean mask.
 
     Each component's label is 1 + the largest flat index (within its image) of its pixels; the
-    background is 0. Labels propagate by iterated 3×3 max-pooling inside the mask until they stop
-    changing (as many iterations as the longest geodesic path of a component).
+    background is 0. Labels propagate by iterated 3×3 max-pooling inside the mask, with a
+    pointer jump (every cell takes the label of the cell its label names) after each step, until
+    they stop changing.
 
     Args:
         mask: (B, h, w) bool.
@@ -140,11 +99,61 @@ def connected_components(mask: Tensor, wrap: bool = False) -> Tensor:
     m = mask.unsqueeze(1).to(dt)
     lab = (torch.arange(1, h * w + 1, device=mask.device, dtype=dt).view(1, 1, h, w) * m).contiguous()
     while True:
-        nxt = F.max_pool2d(_pad_hw(lab, wrap, 0.0), kernel_size=3, stride=1) * m
-        if bool(torch.equal(nxt, lab)):
+        nxt = _max3x3(_pad_hw(lab, wrap, 0.0)) * m
+        # pointer jump: a label names a cell of the same component; take that cell's label
+        flat = nxt.view(b, h * w)
+        idx = (flat.long() - 1).clamp(min=0)
+        jumped = torch.maximum(flat, flat.gather(1, idx) * (flat > 0).to(dt)).view(b, 1, h, w)
+        if bool(torch.equal(jumped, lab)):
             break
-        lab = nxt
+        lab = jumped
     return lab.squeeze(1).long()
+
+
+def basins(maps: Tensor, wrap: bool = False) -> Tensor:
+    """Hill-climbing basins of (B, h, w) maps: each cell's flat index of the local maximum it climbs to.
+
+    Every cell points to the largest of its 3×3 neighbourhood (itself on ties), and the pointers
+    are followed (pointer jumping, doubling the reach each step) until they reach the maxima.
+
+    Args:
+        maps: (B, h, w) float.
+        wrap: columns are circular.
+
+    Returns:
+        (B, h, w) int64 flat index (within its image) of each cell's local maximum.
+    """
+    b, h, w = maps.shape[0], maps.shape[1], maps.shape[2]
+    x = maps.unsqueeze(1)
+    if wrap:
+        xp = torch.cat([x[..., -1:], x, x[..., :1]], dim=-1)
+        xp = F.pad(xp, [0, 0, 1, 1], value=-math.inf)
+    else:
+        xp = F.pad(x, [1, 1, 1, 1], value=-math.inf)
+    xp = xp[:, 0]
+    best = x[:, 0].clone()
+    dy_best = torch.zeros(b, h, w, dtype=torch.long, device=maps.device)
+    dx_best = torch.zeros(b, h, w, dtype=torch.long, device=maps.device)
+    for dy in range(-1, 2):
+        for dx in range(-1, 2):
+            if dy != 0 or dx != 0:
+                v = xp[:, 1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w]
+                up = v > best
+                best = torch.where(up, v, best)
+                dy_best = torch.where(up, torch.full_like(dy_best, dy), dy_best)
+                dx_best = torch.where(up, torch.full_like(dx_best, dx), dx_best)
+    yy = torch.arange(h, device=maps.device).view(1, h, 1)
+    xx = torch.arange(w, device=maps.device).view(1, 1, w)
+    ny = yy + dy_best
+    nx = xx + dx_best
+    nx = torch.remainder(nx, w) if wrap else nx
+    ptr = (ny * w + nx).view(b, h * w)
+    while True:
+        nxt = ptr.gather(1, ptr)
+        if bool(torch.equal(nxt, ptr)):
+            break
+        ptr = nxt
+    return ptr.view(b, h, w)
 
 
 def split_wrapped_boxes(boxes: Tensor, width: float) -> Tuple[Tensor, Tensor]:
@@ -173,36 +182,91 @@ def split_wrapped_boxes(boxes: Tensor, width: float) -> Tuple[Tensor, Tensor]:
     return out[order], oidx[order]
 
 
-class ProtoObjectProposer(nn.Module):
-    """Proposals (boxes, scores, scales) from a proto-object model's grouping pyramid and saliency.
+def _tent_matrix(n_out: int, n_in: int, ratio: float, wrap: bool, dtype: torch.dtype, device: torch.device) -> Tensor:
+    """(n_out, n_in) resampling weights from a level of ``n_in`` cells to one of ``n_out`` cells.
 
-    :meth:`for_model` builds one with a model's own R0, pyramid factor and collapse level.
+    Output cell i (centre i + 0.5) sits at input coordinate (i + 0.5)·ratio; the weights are a tent
+    of half-width max(1, ratio) input cells around it (bilinear when upsampling, an area-like
+    average when downsampling), over the input cells that exist (circular if ``wrap``), summing to 1.
+    """
+    c = (torch.arange(n_out, dtype=dtype, device=device) + 0.5) * ratio
+    j = torch.arange(n_in, dtype=dtype, device=device) + 0.5
+    d = c.view(-1, 1) - j.view(1, -1)
+    if wrap:
+        d = torch.remainder(d + 0.5 * n_in, float(n_in)) - 0.5 * n_in
+    half = max(1.0, ratio)
+    wgt = (1.0 - d.abs() / half).clamp(min=0.0)
+    s = wgt.sum(dim=1, keepdim=True)
+    return wgt / torch.where(s > 0, s, torch.ones_like(s))
+
+
+def _integral(x: Tensor) -> Tensor:
+    """(B, h + 1, w + 1) integral image of (B, h, w): I[y, x] = sum of x[:y, :x]."""
+    return F.pad(x.cumsum(dim=1).cumsum(dim=2), [1, 0, 1, 0])
+
+
+def _integral_at(ii: Tensor, b: Tensor, x: Tensor, y: Tensor) -> Tensor:
+    """The integral image (B, h + 1, w + 1) at continuous corners (x, y), bilinear between its nodes."""
+    h, w = ii.shape[1] - 1, ii.shape[2] - 1
+    x0 = torch.floor(x).clamp(max=float(w - 1))
+    y0 = torch.floor(y).clamp(max=float(h - 1))
+    fx = x - x0
+    fy = y - y0
+    ix = x0.long()
+    iy = y0.long()
+    a = ii[b, iy, ix]
+    c = ii[b, iy, ix + 1]
+    d = ii[b, iy + 1, ix]
+    e = ii[b, iy + 1, ix + 1]
+    return (a * (1 - fx) + c * fx) * (1 - fy) + (d * (1 - fx) + e * fx) * fy
+
+
+def _box_sum(ii: Tensor, b: Tensor, x1: Tensor, y1: Tensor, x2: Tensor, y2: Tensor) -> Tensor:
+    """Sums of the map over continuous boxes (cell units, clamped to the map), bilinear in the integral."""
+    h, w = ii.shape[1] - 1, ii.shape[2] - 1
+    x1 = x1.clamp(0.0, float(w))
+    x2 = x2.clamp(0.0, float(w))
+    y1 = y1.clamp(0.0, float(h))
+    y2 = y2.clamp(0.0, float(h))
+    return _integral_at(ii, b, x2, y2) - _integral_at(ii, b, x1, y2) - _integral_at(ii, b, x2, y1) + _integral_at(ii, b, x1, y1)
+
+
+class ProtoObjectProposer(nn.Module):
+    """Proposals (boxes, scores, scales) from a proto-object model's grouping pyramid.
+
+    :meth:`for_model` builds one with a model's own pyramid factor and collapse level and its
+    YAML's ``proposals:`` section.
 
     Args:
         max_proposals: at most this many boxes per image after NMS (highest scores first).
-        iou_threshold: NMS overlap threshold (0.5).
-        min_size: boxes narrower or lower than this many input pixels are dropped (2).
-        thresholds: saliency levels of the connected regions on Lin_[0,1](S) (values > t).
-        peak_threshold: a grouping peak must reach this fraction of its level's maximum of Â (0.1).
-        peak_levels: 1-based pyramid levels searched for peaks (default: all).
-        radius_factor: proto-object radius in units of the level's annulus radius (calibrated 2.0).
-        r0: annulus radius R0 in pixels of a level (the default DoG's, 2).
+        iou_threshold: NMS overlap threshold.
+        min_size: boxes narrower or lower than this many input pixels are dropped.
+        region_cells: the region level is the pyramid level whose short side is closest to this
+            many cells (at least level 1, at most the deepest level).
+        n_thresholds: cut levels per region map.
+        threshold_range: (lowest, highest) cut level, as fractions of the map's maximum.
+        relative_range: (lo, hi): a component cut at t with peak p is kept when lo <= t / p <= hi.
+        channel_maps: also cut each channel's map F_c, not only their sum.
+        box_scale: a component's box is enlarged about its centre by this factor.
+        ring: relative width of the surround ring of the contrast score (each side grows by
+            ``ring`` times the box's side).
+        peak_power, contrast_power: exponents of the score's two factors.
         factor: pyramid factor f (half-octave 0.7071 by default; 0.5 full-octave).
-        collapse_level: pyramid level of the saliency map (8).
+        collapse_level: pyramid level of the saliency map (8), to check the maps' sizes.
         wrap: equirectangular panorama (circular columns; see the module notes).
-        scale_tolerance: largest distance, in levels, between a peak's level and its scale (1.5).
-        boundary_penalty: score factor of peaks whose scale is the finest level (0.1; 0 drops them).
+        r0: unused by the region method; kept for :meth:`for_model` geometry compatibility.
 
     Call:
         ``proposer(out, image_size=(H, W))`` with ``out`` a zoo model's output (``.saliency``
         (B, 1, h, w) and ``.grouping``, a list of (B, C, H_k, W_k)); or
-        ``proposer.propose(saliency, grouping, (H, W))`` (TorchScript). ``grouping`` may be
-        empty, then only the salient regions are proposed.
+        ``proposer.propose(saliency, grouping, (H, W))`` (TorchScript). Without grouping levels
+        the saliency map itself is the only region map (at the collapse level).
 
     Returns:
         one dict per image: ``boxes`` (K, 4) xyxy float in input pixels, clipped to the image;
-        ``scores`` (K,) in [0, 1], decreasing; ``scale`` (K,) proto-object radius in input pixels;
-        ``source`` (K,) int64 (0 grouping peak, 1 salient region); ``wrapped`` (K,) bool.
+        ``scores`` (K,) in [0, 1], decreasing; ``scale`` (K,) proto-object radius in input pixels
+        (half the geometric mean of the box's sides); ``source`` (K,) int64 (0 the channel sum,
+        1 + c the map of channel c); ``wrapped`` (K,) bool.
 
     Example:
         >>> import torch, avsm_torch
@@ -212,21 +276,29 @@ class ProtoObjectProposer(nn.Module):
         4
     """
 
+    # list attributes that may be empty: their TorchScript types, as objects (this module's
+    # annotations are strings under ``from __future__ import annotations``)
+    __annotations__ = {"basin_cuts": List[float], "threshold_range": List[float], "relative_range": List[float]}
+
     def __init__(
         self,
         max_proposals: int = 100,
-        iou_threshold: float = 0.5,
-        min_size: float = 2.0,
-        thresholds: Sequence[float] = (0.75,),
-        peak_threshold: float = 0.1,
-        peak_levels: Optional[Sequence[int]] = None,
-        radius_factor: float = 2.0,
-        r0: float = DEFAULT_R0,
+        iou_threshold: float = 0.6,
+        min_size: float = 4.0,
+        region_cells: float = 60.0,
+        n_thresholds: int = 12,
+        threshold_range: Sequence[float] = (0.04, 0.8),
+        relative_range: Sequence[float] = (0.4, 0.9),
+        channel_maps: bool = True,
+        basin_cuts: Sequence[float] = (0.3, 0.5, 0.7),
+        box_scale: float = 1.0,
+        ring: float = 0.25,
+        peak_power: float = 1.0,
+        contrast_power: float = 1.0,
         factor: float = HALF_OCTAVE,
         collapse_level: int = 8,
         wrap: bool = False,
-        scale_tolerance: float = 1.5,
-        boundary_penalty: float = 0.1,
+        r0: float = DEFAULT_R0,
     ) -> None:
         super().__init__()
         if int(max_proposals) < 1:
@@ -235,56 +307,67 @@ class ProtoObjectProposer(nn.Module):
             raise ValueError(f"iou_threshold: expected a value in (0, 1], got {iou_threshold}")
         if float(min_size) < 0.0:
             raise ValueError(f"min_size: expected >= 0, got {min_size}")
-        ths = [float(t) for t in thresholds]
-        for t in ths:
-            if not 0.0 <= t < 1.0:
-                raise ValueError(f"thresholds: expected values in [0, 1), got {list(thresholds)}")
-        if not 0.0 <= float(peak_threshold) < 1.0:
-            raise ValueError(f"peak_threshold: expected a value in [0, 1), got {peak_threshold}")
+        if float(region_cells) < 2.0:
+            raise ValueError(f"region_cells: expected >= 2 cells, got {region_cells}")
+        if int(n_thresholds) < 1:
+            raise ValueError(f"n_thresholds: expected an integer >= 1, got {n_thresholds}")
+        tr = [float(v) for v in threshold_range]
+        if len(tr) != 2 or not 0.0 < tr[0] <= tr[1] < 1.0:
+            raise ValueError(f"threshold_range: expected (lo, hi) with 0 < lo <= hi < 1, got {list(threshold_range)}")
+        rr = [float(v) for v in relative_range]
+        if len(rr) != 2 or not 0.0 <= rr[0] <= rr[1] <= 1.0:
+            raise ValueError(f"relative_range: expected (lo, hi) with 0 <= lo <= hi <= 1, got {list(relative_range)}")
+        bc = [float(v) for v in basin_cuts]
+        for v in bc:
+            if not 0.0 < v < 1.0:
+                raise ValueError(f"basin_cuts: expected fractions in (0, 1), got {list(basin_cuts)}")
+        if float(box_scale) <= 0.0:
+            raise ValueError(f"box_scale: expected > 0, got {box_scale}")
+        if float(ring) <= 0.0:
+            raise ValueError(f"ring: expected > 0, got {ring}")
+        if float(peak_power) < 0.0 or float(contrast_power) < 0.0:
+            raise ValueError(f"peak_power, contrast_power: expected >= 0, got {peak_power}, {contrast_power}")
         if not 0.0 < float(factor) < 1.0:
             raise ValueError(f"factor: expected 0 < factor < 1, got {factor}")
-        if float(radius_factor) <= 0.0 or float(r0) <= 0.0:
-            raise ValueError(f"radius_factor, r0: expected > 0, got {radius_factor}, {r0}")
         if int(collapse_level) < 1:
             raise ValueError(f"collapse_level: expected >= 1, got {collapse_level}")
-        if float(scale_tolerance) < 0.0:
-            raise ValueError(f"scale_tolerance: expected >= 0, got {scale_tolerance}")
-        if not 0.0 <= float(boundary_penalty) <= 1.0:
-            raise ValueError(f"boundary_penalty: expected a value in [0, 1], got {boundary_penalty}")
-        levels = [int(k) for k in peak_levels] if peak_levels is not None else list(range(1, 65))
-        for k in levels:
-            if k < 1:
-                raise ValueError(f"peak_levels: expected 1-based levels >= 1, got {list(levels)}")
         self.max_proposals = int(max_proposals)
         self.iou_threshold = float(iou_threshold)
         self.min_size = float(min_size)
-        self.thresholds: List[float] = ths
-        self.peak_threshold = float(peak_threshold)
-        self.peak_levels: List[int] = levels
-        self.radius_factor = float(radius_factor)
-        self.r0 = float(r0)
+        self.region_cells = float(region_cells)
+        self.n_thresholds = int(n_thresholds)
+        self.threshold_range: List[float] = tr
+        self.relative_range: List[float] = rr
+        self.channel_maps = bool(channel_maps)
+        self.basin_cuts: List[float] = bc
+        self.box_scale = float(box_scale)
+        self.ring = float(ring)
+        self.peak_power = float(peak_power)
+        self.contrast_power = float(contrast_power)
         self.factor = float(factor)
         self.collapse_level = int(collapse_level)
         self.wrap = bool(wrap)
-        self.scale_tolerance = float(scale_tolerance)
-        self.boundary_penalty = float(boundary_penalty)
+        self.r0 = float(r0)
 
     @classmethod
     def for_model(cls, model: nn.Module, **options: Any) -> "ProtoObjectProposer":
-        """A proposer with the geometry of a proto-object model: its R0, pyramid factor and collapse level.
+        """A proposer with the geometry of a proto-object model (pyramid factor, collapse level)
+        and the tunables of its YAML's ``proposals:`` section (``model.proposal_options``, set by
+        :func:`~avsm_torch.create_model`; the class defaults where absent).
 
         Args:
             model: a proto-object zoo model (eager or scripted), i.e. one with a ``core``
                 (:class:`~avsm_torch.proto.core.ProtoObjectCore`).
-            **options: the other arguments of :class:`ProtoObjectProposer` (they may also
-                override the geometry).
+            **options: the other arguments of :class:`ProtoObjectProposer` (they override the
+                model's values).
         """
         core = getattr(model, "core", None)
         if core is None:
             raise TypeError(f"model: expected a proto-object model (with a .core), got {type(model).__name__}")
-        geometry: Dict[str, Any] = dict(r0=core.r0, factor=core.pyramid.factor, collapse_level=core.merge.collapse_level)
-        geometry.update(options)
-        return cls(**geometry)
+        kw: Dict[str, Any] = dict(r0=core.r0, factor=core.pyramid.factor, collapse_level=core.merge.collapse_level)
+        kw.update(dict(getattr(model, "proposal_options", {}) or {}))
+        kw.update(options)
+        return cls(**kw)
 
     # ------------------------------------------------------------------ checks
     def _check(self, saliency: Tensor, grouping: List[Tensor], image_size: List[int]) -> List[Tuple[int, int]]:
@@ -318,150 +401,131 @@ class ProtoObjectProposer(nn.Module):
                 )
         return sizes
 
-    # ------------------------------------------------------------- candidates
-    @staticmethod
-    def _normalised(grouping: List[Tensor], dt: torch.dtype) -> List[Tensor]:
-        """Â_k = Σ_c G_c / mean(G_c) per level: each channel relative to its level's mean activity."""
-        out: List[Tensor] = []
-        for g in grouping:
+    # ------------------------------------------------------------- region maps
+    def region_level(self, height: int, width: int, levels: int) -> int:
+        """The 0-based region level m for an image (see ``region_cells``)."""
+        short = float(min(height, width))
+        m = int(round(math.log(max(short / self.region_cells, 1.0)) / math.log(1.0 / self.factor)))
+        return max(0, min(levels - 1, m))
+
+    def _seam_columns(self, width: float, k: int, n: int) -> int:
+        """Columns u of level k (0-based) whose centres (u + 0.5) / f^k lie inside [0, width)."""
+        return max(1, min(n, int(math.ceil(width * self.factor**k - 0.5))))
+
+    def region_maps(self, grouping: List[Tensor], m: int, hm: int, wm: int, dt: torch.dtype) -> Tensor:
+        """(B, C, hm, wm) per-channel across-scale sums on level m, each divided by its maximum."""
+        acc = torch.zeros(0, dtype=dt, device=grouping[0].device)
+        for k, g in enumerate(grouping):
             g = g.to(dt)
-            mean = g.mean(dim=(2, 3), keepdim=True)
-            inv = torch.where(mean > 0, 1.0 / torch.where(mean > 0, mean, torch.ones_like(mean)), torch.zeros_like(mean))
-            out.append((g * inv).sum(dim=1, keepdim=True))
-        return out
+            ratio = self.factor ** (k - m)  # level-k cells per level-m cell
+            ry = _tent_matrix(hm, g.shape[2], ratio, False, dt, g.device)
+            rx = _tent_matrix(wm, g.shape[3], ratio, self.wrap, dt, g.device)
+            r = torch.matmul(torch.matmul(ry, g), rx.t())
+            acc = r if acc.numel() == 0 else acc + r
+        mx = acc.amax(dim=(2, 3), keepdim=True)
+        return acc / torch.where(mx > 0, mx, torch.ones_like(mx))
 
-    def _profile(self, norm: List[Tensor], b: Tensor, cx: Tensor, cy: Tensor) -> Tensor:
-        """(N, levels) bilinear values of every Â_j at the candidate centres (input pixels)."""
-        prof: List[Tensor] = []
-        for j in range(len(norm)):
-            s = self.factor ** j
-            prof.append(_bilinear(norm[j], b, cx * s, cy * s, self.wrap))
-        return torch.stack(prof, dim=1)
+    # --------------------------------------------------------------- regions
+    def _thresholds(self, dt: torch.dtype, dev: torch.device) -> Tensor:
+        lo, hi = self.threshold_range[0], self.threshold_range[1]
+        if self.n_thresholds > 1:
+            return torch.exp(torch.linspace(math.log(lo), math.log(hi), self.n_thresholds, dtype=dt, device=dev))
+        return torch.full((1,), lo, dtype=dt, device=dev)
 
-    def _peaks(self, norm: List[Tensor]) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
-        """Grouping-peak candidates: (batch idx, cx, cy, radius, strength, interior) in input pixels."""
-        dev = norm[0].device
-        dt = norm[0].dtype
-        nl = len(norm)
-        peak_b: List[Tensor] = []
-        peak_x: List[Tensor] = []
-        peak_y: List[Tensor] = []
-        peak_k: List[Tensor] = []
-        for k in range(nl):
-            if (k + 1) not in self.peak_levels:
-                continue
-            a = norm[k]
-            # the floor is > 0 even where the level is blank, so zeros are never peaks
-            floor = (self.peak_threshold * a.amax(dim=(2, 3), keepdim=True)).clamp(min=1e-30)
-            idx = ((a >= _max3x3(a, self.wrap)) & (a >= floor)).nonzero()
-            if idx.shape[0] == 0:
-                continue
-            b, iy, ix = idx[:, 0], idx[:, 2], idx[:, 3]
-            c = a[b, 0, iy, ix]
-            left = _gather(a, b, iy, ix - 1, self.wrap)
-            right = _gather(a, b, iy, ix + 1, self.wrap)
-            up = _gather(a, b, iy - 1, ix, self.wrap)
-            down = _gather(a, b, iy + 1, ix, self.wrap)
-            # the interior of a plateau is not a peak: some 4-neighbour must be lower
-            strict = c > torch.minimum(torch.minimum(left, right), torch.minimum(up, down))
-            b, iy, ix, c = b[strict], iy[strict], ix[strict], c[strict]
-            left, right, up, down = left[strict], right[strict], up[strict], down[strict]
-            dx = _parabola_offset(left, c, right)
-            dy = _parabola_offset(up, c, down)
-            pix = self.factor ** (-k)
-            peak_b.append(b)
-            peak_x.append((ix.to(dt) + 0.5 + dx) * pix)
-            peak_y.append((iy.to(dt) + 0.5 + dy) * pix)
-            peak_k.append(torch.full_like(b, k))
-        if len(peak_b) == 0:
+    def _components(self, maps: Tensor) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """Connected components of (N, h, w) maps (maximum 1) at every cut level.
+
+        Returns (map index, x1, y1, x2, y2 in cells, peak, cut level) per component.
+        """
+        n, h, w = maps.shape[0], maps.shape[1], maps.shape[2]
+        ts = self._thresholds(maps.dtype, maps.device)
+        nt = ts.shape[0]
+        s = maps.unsqueeze(1).expand(n, nt, h, w).reshape(n * nt, h, w)
+        tt = ts.view(1, nt, 1, 1).expand(n, nt, h, w).reshape(n * nt, h, w)
+        lab = connected_components(s > tt, self.wrap)
+        plane, x1, y1, x2, y2, peak, cut = self._label_boxes(s, lab, tt)
+        return torch.div(plane, nt, rounding_mode="floor"), x1, y1, x2, y2, peak, cut
+
+    def _basin_regions(self, maps: Tensor) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """Each hill-climbing basin of (N, h, w) maps cut at every fraction of ``basin_cuts`` of its own peak.
+
+        Basins whose peak is below ``threshold_range[0]`` are noise and skipped. Returns (map index,
+        x1, y1, x2, y2 in cells, peak, cut level) per region.
+        """
+        n, h, w = maps.shape[0], maps.shape[1], maps.shape[2]
+        dev = maps.device
+        dt = maps.dtype
+        cuts = torch.tensor(self.basin_cuts, dtype=dt, device=dev)
+        nb = cuts.shape[0]
+        root = basins(maps, self.wrap)  # (n, h, w) flat index of the cell's maximum
+        flat = maps.reshape(n, h * w)
+        peak = flat.gather(1, root.reshape(n, h * w)).view(n, h, w)
+        s = maps.unsqueeze(1).expand(n, nb, h, w).reshape(n * nb, h, w)
+        pk = peak.unsqueeze(1).expand(n, nb, h, w).reshape(n * nb, h, w)
+        tt = pk * cuts.view(1, nb, 1, 1).expand(n, nb, 1, 1).reshape(n * nb, 1, 1)
+        rt = root.unsqueeze(1).expand(n, nb, h, w).reshape(n * nb, h, w)
+        inside = (s >= tt) & (pk >= self.threshold_range[0])
+        lab = torch.where(inside, rt + 1, torch.zeros_like(rt))
+        plane, x1, y1, x2, y2, pmax, cut = self._label_boxes(s, lab, tt)
+        return torch.div(plane, nb, rounding_mode="floor"), x1, y1, x2, y2, pmax, cut
+
+    def _label_boxes(self, s: Tensor, lab: Tensor, tt: Tensor) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """Boxes of labelled regions of (P, h, w) planes ``s`` cut at per-cell levels ``tt``.
+
+        ``lab`` > 0 labels a region (labels unique within a plane). A region's box is its extent on
+        the bilinear iso-contour at its cut level (see :meth:`_edge`). Returns (plane, x1, y1, x2,
+        y2 in cells, peak, cut level) per region.
+        """
+        dev = s.device
+        dt = s.dtype
+        p, h, w = s.shape[0], s.shape[1], s.shape[2]
+        sel = lab > 0
+        if not bool(sel.any()):
             z = torch.zeros(0, dtype=dt, device=dev)
-            return torch.zeros(0, dtype=torch.long, device=dev), z, z, z, z, torch.zeros(0, dtype=torch.bool, device=dev)
-        b = torch.cat(peak_b)
-        cx = torch.cat(peak_x)
-        cy = torch.cat(peak_y)
-        kk = torch.cat(peak_k)
-        p = self._profile(norm, b, cx, cy)
-        best = p.argmax(dim=1)
-        lo = p.gather(1, (best - 1).clamp(min=0).unsqueeze(1)).squeeze(1)
-        hi = p.gather(1, (best + 1).clamp(max=nl - 1).unsqueeze(1)).squeeze(1)
-        mid = p.gather(1, best.unsqueeze(1)).squeeze(1)
-        off = _parabola_offset(lo, mid, hi)
-        off = torch.where((best == 0) | (best == nl - 1), torch.zeros_like(off), off)
-        level = best.to(dt) + off
-        # a peak found far from its own scale is a side lobe of another structure
-        good = (level - kk.to(dt)).abs() <= self.scale_tolerance
-        radius = self.radius_factor * self.r0 * torch.pow(torch.full_like(level, 1.0 / self.factor), level)
-        interior = best > 0
-        return b[good], cx[good], cy[good], radius[good], mid[good], interior[good]
-
-    def _regions(self, sal: Tensor, width: float) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
-        """Salient-region candidates: (batch idx, x1, y1, x2, y2, score) in input pixels."""
-        dev = sal.device
-        dt = sal.dtype
-        bsz, h, w = sal.shape[0], sal.shape[2], sal.shape[3]
-        pix = self.factor ** (-(self.collapse_level - 1))
-        period = width / pix
-        s = sal[:, 0]
-        out_b: List[Tensor] = []
-        out_box: List[Tensor] = []
-        out_s: List[Tensor] = []
-        yy = torch.arange(h, device=dev, dtype=dt).view(1, h, 1).expand(bsz, h, w)
-        xx = torch.arange(w, device=dev, dtype=dt).view(1, 1, w).expand(bsz, h, w)
-        for t in self.thresholds:
-            mask = s > t
-            if not bool(mask.any()):
-                continue
-            lab = connected_components(mask, self.wrap)
-            sel = lab > 0
-            gid = torch.arange(bsz, device=dev).view(bsz, 1, 1) * (h * w + 1) + lab
-            uniq, inv = torch.unique(gid[sel], return_inverse=True)
-            k = uniq.shape[0]
-            bidx = torch.div(uniq, h * w + 1, rounding_mode="floor")
-            vals = s[sel]
-            px = xx[sel]
-            py = yy[sel]
-            # sub-cell edges on the bilinear iso-contour: a cell whose outside neighbour is below
-            # t has its edge where the interpolation between the two centres crosses t.
-            sp = F.pad(s.unsqueeze(1), [0, 0, 1, 1], mode="replicate")
-            sp = torch.cat([sp[..., -1:], sp, sp[..., :1]], dim=-1) if self.wrap else F.pad(sp, [1, 1, 0, 0], mode="replicate")
-            sp = sp[:, 0]
-            left = sp[:, 1:-1, :-2][sel]
-            right = sp[:, 1:-1, 2:][sel]
-            up = sp[:, :-2, 1:-1][sel]
-            down = sp[:, 2:, 1:-1][sel]
-            x1c = self._edge(px, vals, left, t, True, w, self.wrap)
-            x2c = self._edge(px, vals, right, t, False, w, self.wrap)
-            y1c = self._edge(py, vals, up, t, True, h, False)
-            y2c = self._edge(py, vals, down, t, False, h, False)
-            if self.wrap:
-                # each component's columns are unwrapped after its largest circular gap
-                occ = torch.zeros(k, w, dtype=torch.bool, device=dev)
-                occ[inv, px.long()] = True
-                start = self._arc_start(occ)
-                # one period is the panorama width: W·f^(c-1) cells, not the (overhanging) map width
-                shift = (px.long() < start[inv]).to(dt) * period
-                x1c = x1c + shift
-                x2c = x2c + shift
-            x1 = torch.full((k,), math.inf, dtype=dt, device=dev).scatter_reduce(0, inv, x1c, "amin")
-            x2 = torch.full((k,), -math.inf, dtype=dt, device=dev).scatter_reduce(0, inv, x2c, "amax")
-            y1 = torch.full((k,), math.inf, dtype=dt, device=dev).scatter_reduce(0, inv, y1c, "amin")
-            y2 = torch.full((k,), -math.inf, dtype=dt, device=dev).scatter_reduce(0, inv, y2c, "amax")
-            if self.wrap:
-                over = x1 >= period
-                x1 = torch.where(over, x1 - period, x1)
-                x2 = torch.where(over, x2 - period, x2)
-            score = torch.zeros(k, dtype=dt, device=dev).scatter_reduce(0, inv, vals, "amax", include_self=False)
-            out_b.append(bidx)
-            out_box.append(torch.stack([x1, y1, x2, y2], dim=1) * pix)
-            out_s.append(score.clamp(0.0, 1.0))
-        if len(out_b) == 0:
-            z = torch.zeros(0, dtype=dt, device=dev)
-            return torch.zeros(0, dtype=torch.long, device=dev), z, z, z, z, z
-        box = torch.cat(out_box)
-        return torch.cat(out_b), box[:, 0], box[:, 1], box[:, 2], box[:, 3], torch.cat(out_s)
+            return torch.zeros(0, dtype=torch.long, device=dev), z, z, z, z, z, z
+        gid = torch.arange(p, device=dev).view(-1, 1, 1) * (h * w + 1) + lab
+        uniq, inv = torch.unique(gid[sel], return_inverse=True)
+        k = uniq.shape[0]
+        plane = torch.div(uniq, h * w + 1, rounding_mode="floor")
+        vals = s[sel]
+        tcell = tt.expand(p, h, w)[sel]
+        yy = torch.arange(h, device=dev, dtype=dt).view(1, h, 1).expand(p, h, w)
+        xx = torch.arange(w, device=dev, dtype=dt).view(1, 1, w).expand(p, h, w)
+        px = xx[sel]
+        py = yy[sel]
+        sp = F.pad(s.unsqueeze(1), [0, 0, 1, 1], mode="replicate")
+        sp = torch.cat([sp[..., -1:], sp, sp[..., :1]], dim=-1) if self.wrap else F.pad(sp, [1, 1, 0, 0], mode="replicate")
+        sp = sp[:, 0]
+        left = sp[:, 1:-1, :-2][sel]
+        right = sp[:, 1:-1, 2:][sel]
+        up = sp[:, :-2, 1:-1][sel]
+        down = sp[:, 2:, 1:-1][sel]
+        x1c = self._edge(px, vals, left, tcell, True, w, self.wrap)
+        x2c = self._edge(px, vals, right, tcell, False, w, self.wrap)
+        y1c = self._edge(py, vals, up, tcell, True, h, False)
+        y2c = self._edge(py, vals, down, tcell, False, h, False)
+        if self.wrap:
+            # each region's columns are unwrapped after its largest circular gap
+            occ = torch.zeros(k, w, dtype=torch.bool, device=dev)
+            occ[inv, px.long()] = True
+            start = self._arc_start(occ)
+            shift = (px.long() < start[inv]).to(dt) * float(w)
+            x1c = x1c + shift
+            x2c = x2c + shift
+        x1 = torch.full((k,), math.inf, dtype=dt, device=dev).scatter_reduce(0, inv, x1c, "amin")
+        x2 = torch.full((k,), -math.inf, dtype=dt, device=dev).scatter_reduce(0, inv, x2c, "amax")
+        y1 = torch.full((k,), math.inf, dtype=dt, device=dev).scatter_reduce(0, inv, y1c, "amin")
+        y2 = torch.full((k,), -math.inf, dtype=dt, device=dev).scatter_reduce(0, inv, y2c, "amax")
+        if self.wrap:
+            over = x1 >= float(w)
+            x1 = torch.where(over, x1 - float(w), x1)
+            x2 = torch.where(over, x2 - float(w), x2)
+        peak = torch.zeros(k, dtype=dt, device=dev).scatter_reduce(0, inv, vals, "amax", include_self=False)
+        cut = torch.zeros(k, dtype=dt, device=dev).scatter_reduce(0, inv, tcell, "amax", include_self=False)
+        return plane, x1, y1, x2, y2, peak, cut
 
     @staticmethod
-    def _edge(pos: Tensor, val: Tensor, nb: Tensor, t: float, low: bool, hi: int, wrap: bool) -> Tensor:
+    def _edge(pos: Tensor, val: Tensor, nb: Tensor, t: Tensor, low: bool, hi: int, wrap: bool) -> Tensor:
         """Edge coordinate (cell units) of each component cell towards one neighbour.
 
         A cell whose neighbour is also above ``t`` contributes its centre; one whose neighbour is
@@ -471,20 +535,15 @@ class ProtoObjectProposer(nn.Module):
         inside = nb > t
         frac = (val - t) / torch.where(val > nb, val - nb, torch.ones_like(val))
         frac = frac.clamp(0.0, 1.0)
+        centre = pos + 0.5
         if low:
-            edge = pos + 0.5 - frac
-            centre = pos + 0.5
-            border = pos == 0
-            e = torch.where(inside, centre, edge)
+            e = torch.where(inside, centre, pos + 0.5 - frac)
             if not wrap:
-                e = torch.where(border, torch.zeros_like(e), e)
+                e = torch.where(pos == 0, torch.zeros_like(e), e)
         else:
-            edge = pos + 0.5 + frac
-            centre = pos + 0.5
-            border = pos == hi - 1
-            e = torch.where(inside, centre, edge)
+            e = torch.where(inside, centre, pos + 0.5 + frac)
             if not wrap:
-                e = torch.where(border, torch.full_like(e, float(hi)), e)
+                e = torch.where(pos == hi - 1, torch.full_like(e, float(hi)), e)
         return e
 
     @staticmethod
@@ -500,6 +559,35 @@ class ProtoObjectProposer(nn.Module):
         start = torch.remainder(end + 1, w)
         return torch.where(gap > 0, start, torch.zeros_like(start))
 
+    def _contrast(self, fmap: Tensor, b: Tensor, x1: Tensor, y1: Tensor, x2: Tensor, y2: Tensor, w_in: float, h_in: float) -> Tuple[Tensor, Tensor]:
+        """(inside mean, 1 − ring mean / inside mean clamped to [0, 1]) of (B, h, w) ``fmap`` for
+        boxes in cell units, both measured on the part of the map inside the image."""
+        bw = x2 - x1
+        bh = y2 - y1
+        if self.wrap:
+            # a circular map: three copies side by side, boxes shifted into the middle one
+            w = fmap.shape[2]
+            fmap = torch.cat([fmap, fmap, fmap], dim=2)
+            x1 = x1 + float(w)
+            x2 = x2 + float(w)
+            w_lim = 3.0 * float(w)
+        else:
+            w_lim = w_in
+        ii = _integral(fmap)
+        ii = ii[:, : int(math.ceil(h_in)) + 1, : int(math.ceil(w_lim)) + 1]
+        inner = _box_sum(ii, b, x1, y1, x2, y2)
+        ia = (x2.clamp(0.0, w_lim) - x1.clamp(0.0, w_lim)) * (y2.clamp(0.0, h_in) - y1.clamp(0.0, h_in))
+        ox1 = x1 - self.ring * bw
+        ox2 = x2 + self.ring * bw
+        oy1 = y1 - self.ring * bh
+        oy2 = y2 + self.ring * bh
+        outer = _box_sum(ii, b, ox1, oy1, ox2, oy2)
+        oa = (ox2.clamp(0.0, w_lim) - ox1.clamp(0.0, w_lim)) * (oy2.clamp(0.0, h_in) - oy1.clamp(0.0, h_in))
+        inside = inner / ia.clamp(min=1e-6)
+        ring = (outer - inner).clamp(min=0.0) / (oa - ia).clamp(min=1e-6)
+        c = 1.0 - ring / inside.clamp(min=1e-12)
+        return inside, torch.where((oa - ia) > 1e-6, c, torch.ones_like(c)).clamp(0.0, 1.0)
+
     # ------------------------------------------------------------------- main
     @torch.jit.export
     def propose(self, saliency: Tensor, grouping: List[Tensor], image_size: List[int]) -> List[Dict[str, Tensor]]:
@@ -511,45 +599,62 @@ class ProtoObjectProposer(nn.Module):
         dt = saliency.dtype
         if not bool(torch.isfinite(saliency).all()):
             raise ValueError("saliency: expected finite values, got NaN or inf")
-        if self.wrap:
-            # the ceiling sizes make every coarse level overhang the image (mirror-padded content,
-            # §2.1); only the columns whose centres lie inside [0, W) are circular
-            grouping = [g[..., : self._seam_columns(ww, k, g.shape[-1])] for k, g in enumerate(grouping)]
-            saliency = saliency[..., : self._seam_columns(ww, self.collapse_level - 1, saliency.shape[-1])]
-        sal = lin_rescale(saliency)
-        sc8 = self.factor ** (self.collapse_level - 1)
-        nl = len(grouping)
-        norm: List[Tensor] = self._normalised(grouping, dt) if nl > 0 else []
-        if nl > 0:
-            pb, cx, cy, rad, pstr, interior = self._peaks(norm)
+        if len(grouping) > 0:
+            m = self.region_level(image_size[0], image_size[1], len(grouping))
+            sizes = pyramid_sizes(image_size[0], image_size[1], m + 1, self.factor)
+            hm, wm = sizes[m]
+            if self.wrap:
+                grouping = [g[..., : self._seam_columns(ww, k, g.shape[-1])] for k, g in enumerate(grouping)]
+                wm = self._seam_columns(ww, m, wm)
+            per = self.region_maps(grouping, m, hm, wm, dt)
         else:
-            z = torch.zeros(0, dtype=dt, device=dev)
-            pb, cx, cy, rad, pstr, interior = torch.zeros(0, dtype=torch.long, device=dev), z, z, z, z, z > 0
-        rb, x1, y1, x2, y2, rsal = self._regions(sal, ww)
-        psal = _bilinear(sal, pb, cx * sc8, cy * sc8, self.wrap).clamp(0.0, 1.0)
-        rrad = 0.5 * torch.sqrt((x2 - x1) * (y2 - y1))
-        boxes = torch.cat([torch.stack([cx - rad, cy - rad, cx + rad, cy + rad], dim=1), torch.stack([x1, y1, x2, y2], dim=1)])
-        scale = torch.cat([rad, rrad])
-        bidx = torch.cat([pb, rb])
-        source = torch.cat([torch.zeros_like(pb), torch.ones_like(rb)])
-        sal_c = torch.cat([psal, rsal])
-        if nl > 0:
-            # grouping support of a region: Â at its centre, interpolated at the level of its radius
-            lev = torch.log(rrad.clamp(min=1e-6) / (self.radius_factor * self.r0)) / math.log(1.0 / self.factor)
-            lev = lev.clamp(0.0, float(nl - 1))
-            prof = self._profile(norm, rb, 0.5 * (x1 + x2), 0.5 * (y1 + y2))
-            j0 = torch.floor(lev).long()
-            j1 = (j0 + 1).clamp(max=nl - 1)
-            t = lev - j0.to(dt)
-            rstr = prof.gather(1, j0.unsqueeze(1)).squeeze(1) * (1 - t) + prof.gather(1, j1.unsqueeze(1)).squeeze(1) * t
-            strength = torch.cat([pstr, rstr])
-            smax = torch.zeros(bsz, dtype=dt, device=dev).scatter_reduce(0, bidx, strength, "amax", include_self=False)
-            smax_c = smax[bidx]
-            g = torch.where(smax_c > 0, strength / torch.where(smax_c > 0, smax_c, torch.ones_like(smax_c)), torch.ones_like(strength))
+            m = self.collapse_level - 1
+            per = saliency.to(dt)
+            if self.wrap:
+                per = per[..., : self._seam_columns(ww, m, per.shape[-1])]
+            per = per - per.amin(dim=(2, 3), keepdim=True)
+            mx = per.amax(dim=(2, 3), keepdim=True)
+            per = per / torch.where(mx > 0, mx, torch.ones_like(mx))
+        nc = per.shape[1]
+        hm, wm = per.shape[2], per.shape[3]
+        total = per.sum(dim=1)
+        tmax = total.amax(dim=(1, 2), keepdim=True)
+        total = total / torch.where(tmax > 0, tmax, torch.ones_like(tmax))
+        blank = (tmax.view(-1) <= 0)
+        if self.channel_maps and nc > 1:
+            maps = torch.cat([total.unsqueeze(1), per], dim=1)
         else:
-            g = torch.ones_like(sal_c)
-        inner = torch.cat([interior, torch.ones_like(rb, dtype=torch.bool)])
-        scores = torch.sqrt(sal_c * g) * torch.where(inner, torch.ones_like(g), torch.full_like(g, self.boundary_penalty))
+            maps = total.unsqueeze(1)
+        nm = maps.shape[1]
+        flat_maps = maps.reshape(bsz * nm, hm, wm)
+        mi, x1, y1, x2, y2, peak, cut = self._components(flat_maps)
+        if len(self.basin_cuts) > 0:
+            bmi, bx1, by1, bx2, by2, bpeak, bcut = self._basin_regions(flat_maps)
+            mi = torch.cat([mi, bmi])
+            x1 = torch.cat([x1, bx1])
+            y1 = torch.cat([y1, by1])
+            x2 = torch.cat([x2, bx2])
+            y2 = torch.cat([y2, by2])
+            # a basin region is cut at a fraction of its own peak by construction
+            peak = torch.cat([peak, bpeak])
+            cut = torch.cat([cut, bcut])
+        bidx = torch.div(mi, nm, rounding_mode="floor")
+        source = torch.remainder(mi, nm)
+        rel = cut / peak.clamp(min=1e-12)
+        ok = (rel >= self.relative_range[0]) & (rel <= self.relative_range[1]) & (~blank[bidx])
+        bidx, source, x1, y1, x2, y2 = bidx[ok], source[ok], x1[ok], y1[ok], x2[ok], y2[ok]
+        # enlarge about the centre, measure the contrast on the channel sum, in cells of level m
+        cx = 0.5 * (x1 + x2)
+        cy = 0.5 * (y1 + y2)
+        hw = 0.5 * self.box_scale * (x2 - x1)
+        hh2 = 0.5 * self.box_scale * (y2 - y1)
+        x1, x2, y1, y2 = cx - hw, cx + hw, cy - hh2, cy + hh2
+        pix = self.factor ** (-m)  # input pixels per level-m cell
+        w_in = min(float(wm), ww / pix)
+        h_in = min(float(hm), hh / pix)
+        inside, contrast = self._contrast(total, bidx, x1, y1, x2, y2, w_in, h_in)
+        scores = inside.clamp(0.0, 1.0).pow(self.peak_power) * contrast.pow(self.contrast_power)
+        boxes = torch.stack([x1, y1, x2, y2], dim=1) * pix
         # clip: rows always; columns to [0, W] or, for panoramas, x1 into [0, W) and width <= W
         boxes[:, 1] = boxes[:, 1].clamp(0.0, hh)
         boxes[:, 3] = boxes[:, 3].clamp(0.0, hh)
@@ -560,9 +665,10 @@ class ProtoObjectProposer(nn.Module):
         else:
             boxes[:, 0] = boxes[:, 0].clamp(0.0, ww)
             boxes[:, 2] = boxes[:, 2].clamp(0.0, ww)
-        ok = ((boxes[:, 2] - boxes[:, 0]) >= max(self.min_size, 1e-6)) & ((boxes[:, 3] - boxes[:, 1]) >= max(self.min_size, 1e-6))
-        ok = ok & (scores > 0)
-        boxes, scores, scale, bidx, source = boxes[ok], scores[ok], scale[ok], bidx[ok], source[ok]
+        keep_ok = ((boxes[:, 2] - boxes[:, 0]) >= max(self.min_size, 1e-6)) & ((boxes[:, 3] - boxes[:, 1]) >= max(self.min_size, 1e-6))
+        keep_ok = keep_ok & (scores > 0)
+        boxes, scores, bidx, source = boxes[keep_ok], scores[keep_ok], bidx[keep_ok], source[keep_ok]
+        scale = 0.5 * torch.sqrt((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]))
         keep = self._nms(boxes, scores, bidx, ww)
         res: List[Dict[str, Tensor]] = []
         kb = bidx[keep]
@@ -579,10 +685,6 @@ class ProtoObjectProposer(nn.Module):
                 }
             )
         return res
-
-    def _seam_columns(self, width: float, k: int, n: int) -> int:
-        """Columns u of level k (0-based) whose centres (u + 0.5) / f^k lie inside [0, width)."""
-        return max(1, min(n, int(math.ceil(width * self.factor**k - 0.5))))
 
     def _nms(self, boxes: Tensor, scores: Tensor, bidx: Tensor, width: float) -> Tensor:
         """Indices kept by per-image NMS, by decreasing score (overlap across the seam if wrap)."""
@@ -610,4 +712,3 @@ class ProtoObjectProposer(nn.Module):
         if not isinstance(image_size, (tuple, list)) or len(image_size) != 2:
             raise ValueError(f"image_size: expected (H, W), got {image_size!r}")
         return self.propose(sal, grp, [int(image_size[0]), int(image_size[1])])
-
