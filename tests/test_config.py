@@ -20,6 +20,7 @@ from avsm_torch.models.config import (
     DERIVED,
     FIXED,
     META,
+    PROPOSAL_ARGS,
     RUSSELL_ARGS,
     config_dir,
     flatten,
@@ -48,7 +49,7 @@ def test_every_key_has_one_destination(name):
     if TABLES[name] is None:  # itti1998: the keys are Itti1998's keywords (build_itti1998 passes them on)
         assert set(flat) - set(META) <= _keywords(Itti1998.__init__)
         return
-    rows = [a.key for a in TABLES[name][1]]
+    rows = [a.key for a in TABLES[name][1] + PROPOSAL_ARGS]
     assert len(rows) == len(set(rows)), "a key listed twice"
     for key in flat:
         owners = [r for r in rows if key == r or key.startswith(r + ".")]  # dict-valued rows own their entries
@@ -65,6 +66,26 @@ def test_table_names_are_constructor_keywords(name):
     names = [a.name for a in table if a.name is not None] + list(DERIVED)
     assert len(names) == len(set(names))
     assert set(names) <= accepted, sorted(set(names) - accepted)
+
+
+def test_proposal_keys_are_proposer_keywords_and_reach_it():
+    names = [a.name for a in PROPOSAL_ARGS]
+    assert len(names) == len(set(names)) and set(names) <= _keywords(ProtoObjectProposer.__init__)
+    m = avsm_torch.create_model("avsm1", **{"proposals.box_scale": 1.25, "proposals.basin_cuts": [0.4]})
+    p = ProtoObjectProposer.for_model(m, max_proposals=7)
+    assert p.box_scale == 1.25 and p.basin_cuts == [0.4] and p.max_proposals == 7
+    cfg = avsm_torch.get_config("russell2014")
+    q = ProtoObjectProposer.for_model(avsm_torch.create_model("russell2014"))
+    for a in PROPOSAL_ARGS:
+        v = getattr(q, a.name)
+        assert (list(v) if isinstance(v, (list, tuple)) else v) == (list(a.cast(lookup(cfg, a.key))) if isinstance(a.cast(lookup(cfg, a.key)), tuple) else a.cast(lookup(cfg, a.key))), a.key
+    # the YAML's values are the class defaults (one source of the tuned values)
+    defaults = {k: v.default for k, v in inspect.signature(ProtoObjectProposer.__init__).parameters.items()}
+    for a in PROPOSAL_ARGS:
+        d = defaults[a.name]
+        d = list(d) if isinstance(d, tuple) else d
+        y = a.cast(lookup(cfg, a.key))
+        assert d == (list(y) if isinstance(y, tuple) else y), a.key
 
 
 @pytest.mark.parametrize("name", sorted(n for n in TABLES if TABLES[n] is not None))

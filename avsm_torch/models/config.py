@@ -11,6 +11,10 @@ Every key of a zoo YAML has one destination, written down once in this module:
 - :data:`FIXED`: keys that document a choice of the reference (marked ``(fixed)`` in the YAML);
   only that value is implemented and any other raises.
 - :data:`META`: what the registry itself reads (``name``, ``description``, ``dtype``).
+- :data:`PROPOSAL_ARGS`: the ``proposals:`` section, the keywords of
+  :class:`~avsm_torch.proposals.ProtoObjectProposer`; :func:`create_model` hands them to the model
+  as ``model.proposal_options`` (:func:`proposal_options`), which
+  ``ProtoObjectProposer.for_model`` reads.
 
 The itti1998 file's keys are the keywords of :func:`avsm_torch.itti.build_itti1998` themselves.
 Overrides use the YAML's keys (dotted or nested); an unknown key raises ``ValueError`` naming it.
@@ -36,7 +40,9 @@ __all__ = [
     "Arg",
     "arguments",
     "pyramid_factor",
+    "proposal_options",
     "CORE_ARGS",
+    "PROPOSAL_ARGS",
     "RUSSELL_ARGS",
     "AVSM_ARGS",
     "DERIVED",
@@ -185,6 +191,32 @@ AVSM_ARGS: Tuple[Arg, ...] = CORE_ARGS + (
     Arg("audio.azimuth_direction", "azimuth_direction", str),
     Arg("audio.mercator_lat_top", "mercator_lat_top", _optional(float)),
 )
+
+
+#: The ``proposals:`` section (russell2014.yaml, inherited by AVSMNet's files): keywords of
+#: :class:`~avsm_torch.proposals.ProtoObjectProposer`.
+PROPOSAL_ARGS: Tuple[Arg, ...] = (
+    Arg("proposals.max_proposals", "max_proposals", int),
+    Arg("proposals.iou_threshold", "iou_threshold", float),
+    Arg("proposals.min_size", "min_size", float),
+    Arg("proposals.region_cells", "region_cells", float),
+    Arg("proposals.n_thresholds", "n_thresholds", int),
+    Arg("proposals.threshold_range", "threshold_range", _floats),
+    Arg("proposals.relative_range", "relative_range", _floats),
+    Arg("proposals.channel_maps", "channel_maps", bool),
+    Arg("proposals.basin_cuts", "basin_cuts", _floats),
+    Arg("proposals.box_scale", "box_scale", float),
+    Arg("proposals.ring", "ring", float),
+    Arg("proposals.peak_power", "peak_power", float),
+    Arg("proposals.contrast_power", "contrast_power", float),
+)
+
+
+def proposal_options(cfg: Mapping[str, Any]) -> Dict[str, Any]:
+    """ProtoObjectProposer keywords from a configuration's ``proposals:`` section ({} without one)."""
+    if "proposals" not in cfg:
+        return {}
+    return {a.name: a.cast(lookup(cfg, a.key)) for a in PROPOSAL_ARGS if a.name is not None}
 
 
 def pyramid_factor(pyramid: Mapping[str, Any]) -> float:

@@ -7,7 +7,7 @@ from typing import Any, Callable, Dict, List
 import torch
 from torch import nn
 
-from .config import load_config, merge_overrides
+from .config import load_config, merge_overrides, proposal_options
 
 __all__ = ["register_model", "create_model", "list_models", "get_config"]
 
@@ -52,13 +52,17 @@ def create_model(name: str, compile: bool = False, **overrides: Any) -> nn.Modul
             or nested (``pyramid={"levels": 8}``); an unknown key raises ``ValueError``.
 
     Returns:
-        The model in eval mode, in the configured ``dtype``.
+        The model in eval mode, in the configured ``dtype``; a model whose YAML has a
+        ``proposals:`` section carries its proposer keywords as ``model.proposal_options``
+        (read by ``ProtoObjectProposer.for_model``).
 
     Example:
         >>> m = create_model("russell2014", dtype="float64")
     """
     cfg = get_config(name, **overrides)
     model = _REGISTRY[name](cfg)
+    if "proposals" in cfg:
+        model.proposal_options = proposal_options(cfg)
     dtype = cfg.get("dtype", "float32")
     if dtype not in _DTYPES:
         raise ValueError(f"dtype: expected one of {sorted(_DTYPES)}, got {dtype!r}")
