@@ -1,9 +1,19 @@
-"""Faster R-CNN with the AVSM proposal stage on an image or a video frame; draws proposals and detections.
+"""Faster R-CNN with the AVSM proposal stage: trained on generated scenes against its own RPN, or
+run on an image or a video frame, drawing proposals and detections.
 
+    python tools/detect_with_avsm.py                                      # train twice, print mAP@0.5
     python tools/detect_with_avsm.py --demo -o demo.png                   # a synthetic scene
     python tools/detect_with_avsm.py photo.jpg -o out.png
     python tools/detect_with_avsm.py clip.mp4 --time 2.5 -o out.png       # the frame shown at 2.5 s
     python tools/detect_with_avsm.py photo.jpg --weights frcnn_coco.pth   # a local state_dict
+
+Without an input, the tool trains torchvision's ``fasterrcnn_mobilenet_v3_large_fpn(weights=None,
+weights_backbone=None)`` twice on the same generated scenes (:mod:`avsm_torch.synthetic.proposal_scenes`,
+one class "object"), for the same number of steps with the same seed and schedule: once with
+``AVSMProposalStage(russell2014)`` as its ``rpn`` (the detector then learns its backbone and ROI
+heads only; its proposals come from the saliency model) and once with its own RPN, then prints
+mAP@0.5 of both on held-out scenes. The AVSM stage has no parameters and is deterministic, so
+the tool keeps its boxes per training image (the model runs once per scene, not once per step).
 
 Nothing is downloaded: the detector is built with ``weights=None, weights_backbone=None``. Without
 ``--weights`` its heads are untrained, so the detections only show the mechanics (every proposal
@@ -68,6 +78,137 @@ def demo_scene(h: int = 288, w: int = 384, seed: int = 3) -> np.ndarray:
             m = np.abs(u) ** 4 + np.abs(v) ** 4 <= 1
         img[m] = np.clip(img[m].mean(axis=0) + np.asarray(col, np.float32), 0.03, 0.97)
     return (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
+
+
+# -- training comparison ------------------------------------------------------------------------
+
+
+class MemoStage(torch.nn.Module):
+    """An ``rpn`` that returns a deterministic proposal stage's boxes, computed once per distinct image."""
+
+    def __init__(self, stage: AVSMProposalStage) -> None:
+        super().__init__()
+        self.stage = stage
+        self.memo: Dict[Tuple[int, int, int], torch.Tensor] = {}
+
+    def forward(self, images, features, targets=None):
+        out = []
+        for i, (h, w) in enumerate(images.image_sizes):
+            x = images.tensors[i : i + 1, :, :h, :w]
+            key = (h, w, hash(x.numpy().tobytes()))
+            if key not in self.memo:
+                from torchvision.models.detection.image_list import ImageList
+
+                self.memo[key] = self.stage(ImageList(x.contiguous(), [(h, w)]), {})[0][0]
+            out.append(self.memo[key])
+        return out, {}
+
+
+def scenes(setting, seeds) -> List[Tuple[torch.Tensor, torch.Tensor]]:
+    """(image (3, H, W) float in [0, 1], boxes (n, 4)) of generated scenes."""
+    from avsm_torch.synthetic.proposal_scenes import make_scene
+
+    out = []
+    for s in seeds:
+        img, boxes = make_scene(setting, s)
+        out.append((torch.from_numpy(img).permute(2, 0, 1).float() / 255.0, torch.from_numpy(boxes).float()))
+    return out
+
+
+def average_precision(dets: List[Dict[str, torch.Tensor]], gts: List[torch.Tensor], iou: float = 0.5) -> float:
+    """VOC-style AP (all-point interpolation) of one class at an IoU threshold."""
+    from torchvision.ops import box_iou
+
+    records = []  # (score, true positive)
+    n_gt = sum(len(g) for g in gts)
+    for d, g in zip(dets, gts):
+        order = torch.argsort(d["scores"], descending=True)
+        boxes, scores = d["boxes"][order], d["scores"][order]
+        taken = torch.zeros(len(g), dtype=torch.bool)
+        ov = box_iou(boxes, g) if len(g) and len(boxes) else torch.zeros(len(boxes), len(g))
+        for j in range(len(boxes)):
+            tp = False
+            if len(g):
+                o = ov[j].clone()
+                o[taken] = -1.0
+                k = int(o.argmax())
+                if float(o[k]) >= iou:
+                    taken[k] = True
+                    tp = True
+            records.append((float(scores[j]), tp))
+    if n_gt == 0 or not records:
+        return 0.0
+    records.sort(key=lambda r: -r[0])
+    tp = np.cumsum([r[1] for r in records])
+    fp = np.cumsum([not r[1] for r in records])
+    rec = tp / n_gt
+    prec = tp / np.maximum(tp + fp, 1)
+    mrec = np.concatenate([[0.0], rec, [1.0]])
+    mpre = np.concatenate([[0.0], prec, [0.0]])
+    for i in range(len(mpre) - 2, -1, -1):
+        mpre[i] = max(mpre[i], mpre[i + 1])
+    idx = np.nonzero(mrec[1:] != mrec[:-1])[0]
+    return float(np.sum((mrec[idx + 1] - mrec[idx]) * mpre[idx + 1]))
+
+
+def train_and_evaluate(use_avsm: bool, train, test, steps: int, batch: int, size: Tuple[int, int], model, seed: int = 0) -> Tuple[float, float]:
+    """Train one detector for ``steps`` steps; (mAP@0.5 on ``test``, seconds)."""
+    from torchvision.models.detection import fasterrcnn_mobilenet_v3_large_fpn
+
+    torch.manual_seed(seed)
+    det = fasterrcnn_mobilenet_v3_large_fpn(weights=None, weights_backbone=None, num_classes=2,
+                                            min_size=min(size), max_size=max(size))
+    if use_avsm:
+        stage = AVSMProposalStage(model, max_proposals=100, image_mean=tuple(det.transform.image_mean),
+                                  image_std=tuple(det.transform.image_std))
+        det.rpn = MemoStage(stage)
+    params = [p for p in det.parameters() if p.requires_grad]
+    opt = torch.optim.SGD(params, lr=0.02, momentum=0.9, weight_decay=1e-4)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=0.02, total_steps=steps, pct_start=0.1)
+    g = torch.Generator().manual_seed(seed)
+    t0 = time.perf_counter()
+    det.train()
+    for step in range(steps):
+        idx = torch.randint(0, len(train), (batch,), generator=g).tolist()
+        imgs = [train[i][0] for i in idx]
+        targets = [{"boxes": train[i][1], "labels": torch.ones(len(train[i][1]), dtype=torch.int64)} for i in idx]
+        losses = det(imgs, targets)
+        loss = sum(losses.values())
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        if (step + 1) % 50 == 0:
+            print(f"  [{'avsm' if use_avsm else 'rpn '}] step {step + 1}/{steps}: loss {float(loss):.3f} "
+                  f"({time.perf_counter() - t0:.0f} s)", flush=True)
+    det.eval()
+    det.roi_heads.score_thresh = 0.0
+    dets = []
+    with torch.no_grad():
+        for x, _ in test:
+            dets.append(det([x])[0])
+    return average_precision(dets, [b for _, b in test]), time.perf_counter() - t0
+
+
+def compare(args) -> int:
+    """The training comparison: mAP@0.5 with the AVSM stage and with the detector's own RPN."""
+    from avsm_torch.synthetic.proposal_scenes import SETTINGS
+
+    setting = SETTINGS[args.setting].at((args.train_size[0], args.train_size[1]))
+    train = scenes(setting, range(50000, 50000 + args.train_scenes))
+    test = scenes(setting, range(60000, 60000 + args.test_scenes))
+    n_obj = sum(len(b) for _, b in test)
+    print(f"training comparison: fasterrcnn_mobilenet_v3_large_fpn(weights=None, weights_backbone=None), one class, "
+          f"{setting.name} scenes; {args.train_scenes} training scenes, {args.test_scenes} held-out scenes "
+          f"({n_obj} objects); {args.steps} steps of batch {args.batch}, same seed and schedule", flush=True)
+    model = avsm_torch.create_model(args.model)
+    res = {}
+    for use_avsm in (True, False):
+        ap, sec = train_and_evaluate(use_avsm, train, test, args.steps, args.batch, tuple(args.train_size), model)
+        res[use_avsm] = ap
+        print(f"  {'AVSMProposalStage rpn' if use_avsm else 'own RPN':<22} mAP@0.5 {ap:.3f}  ({sec:.0f} s)", flush=True)
+    print(f"mAP@0.5 after {args.steps} steps: AVSMProposalStage {res[True]:.3f}, own RPN {res[False]:.3f}")
+    return 0
 
 
 def load_input(path: str, t: float) -> Tuple[np.ndarray, str]:
@@ -192,10 +333,19 @@ def main(argv=None) -> int:
     ap.add_argument("--max-detections", type=int, default=8, help="detections drawn (8)")
     ap.add_argument("--score-threshold", type=float, default=0.0, help="detections below are not drawn (0)")
     ap.add_argument("--threads", type=int, default=2, help="torch CPU threads (2)")
+    ap.add_argument("--steps", type=int, default=200, help="training comparison: steps per detector (200)")
+    ap.add_argument("--batch", type=int, default=2, help="training comparison: images per step (2)")
+    ap.add_argument("--train-scenes", type=int, default=40, help="training comparison: training scenes (40)")
+    ap.add_argument("--test-scenes", type=int, default=20, help="training comparison: held-out scenes (20)")
+    ap.add_argument("--train-size", type=int, nargs=2, default=(144, 192), metavar=("H", "W"),
+                    help="training comparison: scene size (144 192)")
+    ap.add_argument("--setting", default="cluttered", help="training comparison: scene setting (cluttered)")
     args = ap.parse_args(argv)
-    if args.demo == (args.input is not None):
+    if args.demo and args.input is not None:
         ap.error("give an input file or --demo (not both)")
     torch.set_num_threads(args.threads)
+    if not args.demo and args.input is None:
+        return compare(args)
     torch.manual_seed(0)
     try:
         frame, title = (demo_scene(), "demo scene") if args.demo else load_input(args.input, args.time)
