@@ -179,7 +179,7 @@ def train_and_evaluate(use_avsm: bool, train, test, steps: int, batch: int, size
         opt.step()
         sched.step()
         if (step + 1) % 50 == 0:
-            print(f"  [{'avsm' if use_avsm else 'rpn '}] step {step + 1}/{steps}: loss {float(loss):.3f} "
+            print(f"  [{'avsm' if use_avsm else 'rpn '}] step {step + 1}/{steps}: loss {float(loss.detach()):.3f} "
                   f"({time.perf_counter() - t0:.0f} s)", flush=True)
     det.eval()
     det.roi_heads.score_thresh = 0.0
