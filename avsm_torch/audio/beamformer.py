@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from ..precision import register_fixed
 from .encoder import _check_band, _check_fs, band_bins
 from .sh import NORMALIZATIONS, legendre, normalization_factors, sh_colatitude_factors
 
@@ -170,13 +171,13 @@ class AudioBeamformer(nn.Module):
         # P (C, n_el * (2N+1)): P[a, j*(2N+1) + u] = q_j[a] [u == u(a)].
         proj = (q.t()[:, :, None] * select[:, None, :]).reshape(self.channels, n_el * n_trig)
         self.n_trig = n_trig
-        self.register_buffer("azimuths", az.to(dtype))
-        self.register_buffer("colatitudes", col.to(dtype))
-        self.register_buffer("modal_weights", w.to(dtype))
-        self.register_buffer("row_factors", q.to(dtype))  # (n_el, C)
-        self.register_buffer("projection", proj.to(dtype))  # (C, n_el * (2N+1))
-        self.register_buffer("trig_select", select.t().contiguous().to(dtype))  # (2N+1, C)
-        self.register_buffer("trig", trig.to(dtype))  # (n_az, 2N+1)
+        register_fixed(self, "azimuths", az, dtype, persistent=True)
+        register_fixed(self, "colatitudes", col, dtype, persistent=True)
+        register_fixed(self, "modal_weights", w, dtype, persistent=True)
+        register_fixed(self, "row_factors", q, dtype, persistent=True)  # (n_el, C)
+        register_fixed(self, "projection", proj, dtype, persistent=True)  # (C, n_el * (2N+1))
+        register_fixed(self, "trig_select", select.t().contiguous(), dtype, persistent=True)  # (2N+1, C)
+        register_fixed(self, "trig", trig, dtype, persistent=True)  # (n_az, 2N+1)
 
     def extra_repr(self) -> str:
         return (f"order={self.order}, fs={self.fs:g}, grid={self.n_el}x{self.n_az}, band=({self.f_lo:g}, {self.f_hi:g}), "

@@ -29,6 +29,7 @@ from typing import Tuple
 import torch
 from torch import Tensor, nn
 
+from ..precision import register_fixed
 from .arrays import ArrayGeometry
 from .radial import RADIAL_FILTERS, wavenumber_radius
 from .radial import radial_filter as _radial_filter
@@ -148,8 +149,8 @@ class SphericalArrayEncoder(nn.Module):
         degree = torch.tensor([math.isqrt(a) for a in range(channels)], dtype=torch.int64)
         sn3d = torch.sqrt(4.0 * math.pi / (2.0 * degree.to(torch.float64) + 1.0))
         d = d[degree] * sn3d[:, None]  # (C, F): radial filter and orthonormal -> SN3D in one
-        self.register_buffer("pinv", pinv.to(dtype))
-        self.register_buffer("radial_table", torch.stack([d.real, d.imag], dim=0).to(dtype))  # (2, C, F)
+        register_fixed(self, "pinv", pinv, dtype, persistent=True)
+        register_fixed(self, "radial_table", torch.stack([d.real, d.imag], dim=0), dtype, persistent=True)  # (2, C, F)
 
     def extra_repr(self) -> str:
         return (f"order={self.order}, fs={self.fs:g}, mics={self.num_mics}, band=({self.f_lo:g}, {self.f_hi:g}), "

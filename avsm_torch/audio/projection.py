@@ -24,6 +24,8 @@ from typing import Optional, Tuple, Union
 import torch
 from torch import Tensor, nn
 
+from ..precision import register_fixed
+
 __all__ = [
     "PROJECTIONS",
     "SphereToImage",
@@ -195,8 +197,8 @@ class SphereToImage(nn.Module):
         row_w = torch.zeros(height, in_height, dtype=torch.float64)
         row_w.index_put_((torch.arange(height), r0), 1.0 - wr, accumulate=True)
         row_w.index_put_((torch.arange(height), r1), wr, accumulate=True)
-        self.register_buffer("row_weights", row_w.to(dtype))  # (H, n_el)
-        self.register_buffer("col_weights_t", col_w.t().contiguous().to(dtype))  # (n_az, W)
+        register_fixed(self, "row_weights", row_w, dtype, persistent=True)  # (H, n_el)
+        register_fixed(self, "col_weights_t", col_w.t().contiguous(), dtype, persistent=True)  # (n_az, W)
 
     @classmethod
     def for_beamformer(cls, beamformer: nn.Module, height: int, width: int, **kwargs) -> "SphereToImage":

@@ -13,6 +13,8 @@ from typing import List
 import torch
 from torch import Tensor, nn
 
+from ..precision import register_fixed
+
 __all__ = ["RGB2GRAY_WEIGHTS", "IttiFeatures"]
 
 #: MATLAB rgb2gray weights (ITTI.md §4).
@@ -39,7 +41,7 @@ class IttiFeatures(nn.Module):
         self.color = color
         self.intensity = intensity
         self.color_threshold = float(color_threshold)
-        self.register_buffer("lum", torch.tensor(RGB2GRAY_WEIGHTS, dtype=torch.float64), persistent=False)
+        register_fixed(self, "lum", torch.tensor(RGB2GRAY_WEIGHTS, dtype=torch.float64))
 
     def forward(self, x: Tensor) -> Tensor:
         b, h, w = x.shape[0], x.shape[2], x.shape[3]

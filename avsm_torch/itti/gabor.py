@@ -17,6 +17,8 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from ..precision import register_fixed
+
 __all__ = ["TOOLBOX_ROW_FACTORS", "BORDERS", "gabor_kernel", "GaborOrientation"]
 
 BORDERS = ("toolbox", "zero")
@@ -173,8 +175,8 @@ class GaborOrientation(nn.Module):
             factors = [[1.0] * 8 for _ in kernels]
         w = torch.stack(kernels).unsqueeze(1)  # (A*P, 1, K, K), indexed [y, x]
         # F.conv2d correlates; flipping the kernel gives the toolbox's true convolution.
-        self.register_buffer("weight", torch.flip(w, dims=(2, 3)), persistent=False)
-        self.register_buffer("row_factors", torch.tensor(factors, dtype=torch.float64), persistent=False)
+        register_fixed(self, "weight", torch.flip(w, dims=(2, 3)))
+        register_fixed(self, "row_factors", torch.tensor(factors, dtype=torch.float64))
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})
 
     def _border_map(self, h: int, w: int, x: Tensor) -> Tensor:

@@ -15,6 +15,7 @@ from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
 import torch
 from torch import Tensor, nn
 
+from ..precision import FixedPrecision, register_fixed
 from .across_scale import AcrossScaleDifference
 from .features import IttiFeatures
 from .gabor import BORDERS, GaborOrientation
@@ -34,7 +35,7 @@ class IttiOutput(NamedTuple):
     conspicuity: Dict[str, Tensor]
 
 
-class Itti1998(nn.Module):
+class Itti1998(FixedPrecision, nn.Module):
     """SaliencyToolbox default bottom-up saliency (``defaultSaliencyParams`` + ``makeSaliencyMap``).
 
     Args:
@@ -53,13 +54,14 @@ class Itti1998(nn.Module):
         exclusion_mask: must be ``None`` (the toolbox default, no mask).
         gabor_border: ``"toolbox"`` (recorded Octave row factors, ITTI.md §6.3) or ``"zero"``.
 
-    The fixed weights are non-persistent float64 buffers; the computation runs in the input's
-    dtype (float64 for toolbox-exact maps, float32 for speed) with per-size operators built once
-    on the host in float64 and cached per dtype and device.  (``.float()`` on the module would
-    round the buffers themselves; it is not needed for float32 work.)
+    The fixed weights are non-persistent buffers with float64 masters (``.float()``/``.double()``
+    re-cast them from the masters, :mod:`avsm_torch.precision`); the computation runs in the
+    input's dtype (float64 for toolbox-exact maps, float32 for speed; float16/bfloat16 inputs are
+    computed in float32 and the maps returned in the input's dtype) with per-size operators built
+    once on the host in float64 and cached per dtype and device.
 
     Shape:
-        - Input: (B, 3, H, W), float32/float64 in [0, 1] or uint8 (divided by 255, float32);
+        - Input: (B, 3, H, W), float16/bfloat16/float32/float64 in [0, 1] or uint8 (divided by 255, float32);
           the shorter side must give ``max(map_level, min_level + min_delta)`` pyramid levels
           (32 px for the defaults).
         - Output: :class:`IttiOutput` with ``saliency`` (B, 1, h, w), h × w the size of the map
@@ -175,10 +177,10 @@ class Itti1998(nn.Module):
                 multi.append(f)
             scale.append((float(weights[f]), float(len(sub_of[name])), float(n_feat)))
         self.n_sub = n_sub
-        self.register_buffer("group", group, persistent=False)
+        register_fixed(self, "group", group)
         self.register_buffer("multi_index", torch.tensor(multi, dtype=torch.int64), persistent=False)
         sc = torch.tensor(scale, dtype=torch.float64)  # (n_feat, 3): weight, P_f, n_F
-        self.register_buffer("feature_scale", sc, persistent=False)
+        register_fixed(self, "feature_scale", sc)
 
     # ------------------------------------------------------------------ checks
     def _check(self, x: Tensor) -> Tuple[Tensor, int]:
@@ -192,9 +194,11 @@ class Itti1998(nn.Module):
             raise ValueError("x: expected a batch of at least one image, got shape " + str(list(x.shape)))
         if x.dtype == torch.uint8:
             x = x.to(torch.float32) / 255.0
-        elif x.dtype != torch.float32 and x.dtype != torch.float64:
-            raise TypeError("x: expected dtype float32, float64 or uint8, got " + str(x.dtype))
+        elif not x.is_floating_point():
+            raise TypeError("x: expected dtype float16, bfloat16, float32, float64 or uint8, got " + str(x.dtype))
         else:
+            if x.dtype == torch.float16 or x.dtype == torch.bfloat16:
+                x = x.to(torch.float32)  # the iterative normalisation does not hold in half precision
             lo, hi = torch.aminmax(x)  # one pass; NaN propagates, inf falls outside [0, 1]
             if not (bool(lo >= 0.0) and bool(hi <= 1.0)):
                 if not bool(torch.isfinite(x).all()):
@@ -266,6 +270,8 @@ class Itti1998(nn.Module):
 
     def forward(self, x: Tensor) -> IttiOutput:
         sal, cm, _ = self._run(x, False)
+        if x.dtype == torch.float16 or x.dtype == torch.bfloat16:
+            sal, cm = sal.to(x.dtype), cm.to(x.dtype)
         cons: Dict[str, Tensor] = {}
         for f, name in enumerate(self.feature_names):
             cons[name] = cm[:, f : f + 1]

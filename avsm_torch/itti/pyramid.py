@@ -14,6 +14,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from ..precision import register_fixed
 from .filtering import energy_factors
 
 __all__ = [
@@ -115,7 +116,7 @@ class DyadicPyramid(nn.Module):
         super().__init__()
         conv = torch.tensor(TOOLBOX_REDUCE_KERNEL, dtype=torch.float64) / 33.0
         # correlation weights at offsets -3 .. 3 (the convolution kernel flipped)
-        self.register_buffer("weight", torch.flip(conv, dims=(0,)), persistent=False)
+        register_fixed(self, "weight", torch.flip(conv, dims=(0,)))
         self.band_min = BAND_MIN
         self.block = BLOCK
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})

@@ -20,6 +20,8 @@ from ..flow.motion import LAST_FRAME_OPTIONS, MotionMagnitude
 from ..proto.core import CHANNELS, ProtoObjectCore, layout_for
 from ..proto.pyramid import HALF_OCTAVE, to_frame
 from ..ops.resize import resize_to
+from ..precision import FixedPrecision, compute_dtype
+from .checks import check_finite_maps, check_magnitude, check_span, checks_enabled
 
 __all__ = ["AVSMOutput", "AVSMNet", "upsample_to_frame", "OUTPUTS"]
 
@@ -73,7 +75,13 @@ def upsample_to_frame(
     return y.clamp(0.0, 1.0) if clip else y
 
 
-class AVSMNet(nn.Module):
+def _check_real(x: Tensor, name: str) -> None:
+    """A ``TypeError`` naming ``name`` for a complex or boolean tensor (its imaginary part would be dropped)."""
+    if x.is_complex() or x.dtype == torch.bool:
+        raise TypeError(name + ": expected a real (floating-point or integer) tensor, got dtype " + str(x.dtype))
+
+
+class AVSMNet(FixedPrecision, nn.Module):
     """Audio-visual saliency: frames + next frame (or flow) + spatial audio → VSM/ASM/AVSM1-3.
 
     Args:
@@ -230,7 +238,7 @@ class AVSMNet(nn.Module):
 
     # ------------------------------------------------------------------ audio
     def _sphere_map(self, audio: Optional[Tensor], mics: Optional[Tensor], audio_map: Optional[Tensor], b: int) -> Optional[Tensor]:
-        dtype = self._dtype_probe.dtype
+        dtype = compute_dtype(self._dtype_probe.dtype)
         given = int(audio is not None) + int(mics is not None) + int(audio_map is not None)
         if given > 1:
             raise ValueError("audio, mics, audio_map: expected at most one audio input, got " + str(given))
@@ -241,8 +249,11 @@ class AVSMNet(nn.Module):
                 )
             if audio_map.shape[0] != b:
                 raise ValueError("audio_map: batch size " + str(audio_map.shape[0]) + " != frame batch size " + str(b))
-            if not bool(torch.isfinite(audio_map).all()):
-                raise ValueError("audio_map: expected finite values, got NaN or inf")
+            _check_real(audio_map, "audio_map")
+            if checks_enabled():
+                if not bool(torch.isfinite(audio_map).all()):
+                    raise ValueError("audio_map: expected finite values, got NaN or inf")
+                check_magnitude(audio_map, "audio_map", "(a loudness map)")
             return audio_map.to(dtype)
         if mics is not None:
             if not self.has_array:
@@ -251,7 +262,8 @@ class AVSMNet(nn.Module):
                 raise ValueError(
                     "mics: expected (B, " + str(self.num_mics) + ", T) microphone frames, got shape " + str(list(mics.shape))
                 )
-            if not bool(torch.isfinite(mics).all()):
+            _check_real(mics, "mics")
+            if checks_enabled() and not bool(torch.isfinite(mics).all()):
                 raise ValueError("mics: expected finite values, got NaN or inf")
             audio = self.encoder(mics.to(dtype))
         if audio is None:
@@ -260,7 +272,8 @@ class AVSMNet(nn.Module):
             raise ValueError("audio: expected SH frames (B, (N+1)^2, T), got shape " + str(list(audio.shape)))
         if audio.shape[0] != b:
             raise ValueError("audio: batch size " + str(audio.shape[0]) + " != frame batch size " + str(b))
-        if not bool(torch.isfinite(audio).all()):
+        _check_real(audio, "audio")
+        if checks_enabled() and not bool(torch.isfinite(audio).all()):
             raise ValueError("audio: expected finite values, got NaN or inf")
         c = audio.shape[1]
         order = int(round(float(c) ** 0.5)) - 1
@@ -293,7 +306,7 @@ class AVSMNet(nn.Module):
         self, frame: Tensor, next_frame: Optional[Tensor], flow: Optional[Tensor], motion_map: Optional[Tensor]
     ) -> Tensor:
         b, h, w = frame.shape[0], frame.shape[2], frame.shape[3]
-        dtype = self._dtype_probe.dtype
+        dtype = compute_dtype(self._dtype_probe.dtype)
         given = int(next_frame is not None) + int(flow is not None) + int(motion_map is not None)
         if given > 1:
             raise ValueError("next_frame, flow, motion_map: expected at most one motion input, got " + str(given))
@@ -302,16 +315,22 @@ class AVSMNet(nn.Module):
                 raise ValueError(
                     "motion_map: expected (B, 1, H, W) = " + str([b, 1, h, w]) + ", got shape " + str(list(motion_map.shape))
                 )
-            if not bool(torch.isfinite(motion_map).all()):
-                raise ValueError("motion_map: expected finite values, got NaN or inf")
+            _check_real(motion_map, "motion_map")
+            if checks_enabled():
+                if not bool(torch.isfinite(motion_map).all()):
+                    raise ValueError("motion_map: expected finite values, got NaN or inf")
+                check_magnitude(motion_map, "motion_map", "pixels")
             return motion_map.to(dtype)
         if flow is not None:
             if flow.dim() != 4 or flow.shape[0] != b or flow.shape[1] != 2 or flow.shape[2] != h or flow.shape[3] != w:
                 raise ValueError(
                     "flow: expected (B, 2, H, W) = " + str([b, 2, h, w]) + ", got shape " + str(list(flow.shape))
                 )
-            if not bool(torch.isfinite(flow).all()):
-                raise ValueError("flow: expected finite values, got NaN or inf")
+            _check_real(flow, "flow")
+            if checks_enabled():
+                if not bool(torch.isfinite(flow).all()):
+                    raise ValueError("flow: expected finite values, got NaN or inf")
+                check_magnitude(flow, "flow", "pixels")
             f = flow.to(dtype)
             return torch.sqrt(f[:, 0:1] * f[:, 0:1] + f[:, 1:2] * f[:, 1:2])
         if next_frame is not None:
@@ -340,7 +359,12 @@ class AVSMNet(nn.Module):
         b, h, w = frame.shape[0], frame.shape[2], frame.shape[3]
         if h < 3 or w < 3:
             raise ValueError("frame: expected height and width >= 3 for the pyramid, got " + str(h) + "x" + str(w))
-        dtype = self._dtype_probe.dtype
+        out_dtype = self._dtype_probe.dtype
+        dtype = compute_dtype(out_dtype)
+        if checks_enabled():
+            check_span(frame, "frame", dtype)
+            if next_frame is not None:
+                check_span(next_frame, "next_frame", dtype)
         with torch.autograd.profiler.record_function("avsm.features"):
             inten, color = self.features(frame, dtype)
         zeros = torch.zeros(b, 1, h, w, dtype=dtype, device=frame.device)
@@ -356,9 +380,13 @@ class AVSMNet(nn.Module):
         po = self.core(maps)
         with torch.autograd.profiler.record_function("avsm.fusion"):
             fused = self.fusion(po.conspicuity)
+        if checks_enabled():
+            check_finite_maps("AVSMNet", po.conspicuity, self.channels, {
+                "vsm": fused.vsm, "asm": fused.asm, "avsm1": fused.avsm1, "avsm2": fused.avsm2, "avsm3": fused.avsm3})
+        conspicuity = po.conspicuity.to(out_dtype)
         cons: Dict[str, Tensor] = {}
         for i, name in enumerate(self.channels):
-            cons[name] = po.conspicuity[:, i : i + 1]
+            cons[name] = conspicuity[:, i : i + 1]
         if self.output == "vsm":
             sal = fused.vsm
         elif self.output == "asm":
@@ -369,7 +397,11 @@ class AVSMNet(nn.Module):
             sal = fused.avsm3
         else:
             sal = fused.avsm1
-        return AVSMOutput(sal, cons, fused.vsm, fused.asm, fused.avsm1, fused.avsm2, fused.avsm3, po.grouping, motion, audio_img)
+        return AVSMOutput(
+            sal.to(out_dtype), cons, fused.vsm.to(out_dtype), fused.asm.to(out_dtype), fused.avsm1.to(out_dtype),
+            fused.avsm2.to(out_dtype), fused.avsm3.to(out_dtype), [g.to(out_dtype) for g in po.grouping],
+            motion.to(out_dtype), audio_img.to(out_dtype),
+        )
 
     @torch.jit.unused
     def upsample(self, m: Tensor, size: Tuple[int, int], clip: bool = True, registration: str = "pyramid") -> Tensor:

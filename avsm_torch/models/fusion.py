@@ -24,6 +24,7 @@ from typing import Dict, List, NamedTuple
 import torch
 from torch import Tensor, nn
 
+from ..precision import register_fixed
 from ..ops.normalization import itti_normalize, lin_rescale
 from ..proto.core import CHANNELS
 
@@ -91,8 +92,8 @@ class SeedFusion(nn.Module):
                 raise ValueError(f"{name}: unknown channel(s) {bad}; expected keys from {allowed}")
         wv = [float(vsm_weights.get(c, 0.0)) if c in VISUAL else 0.0 for c in channels]
         w1 = [float(avsm1_weights.get(c, 0.0)) for c in channels]
-        self.register_buffer("w_vsm", torch.tensor(wv, dtype=torch.float64), persistent=False)
-        self.register_buffer("w_avsm1", torch.tensor(w1, dtype=torch.float64), persistent=False)
+        register_fixed(self, "w_vsm", torch.tensor(wv, dtype=torch.float64))
+        register_fixed(self, "w_avsm1", torch.tensor(w1, dtype=torch.float64))
         self.w2_vsm = float(avsm2_weights.get("vsm", 0.5))
         self.w2_audio = float(avsm2_weights.get("audio", 0.5))
         self.audio_index = channels.index("audio") if "audio" in channels else -1

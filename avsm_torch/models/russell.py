@@ -9,6 +9,8 @@ from torch import Tensor, nn
 from ..proto.features import FeatureExtractor, check_frame
 from ..ops.normalization import itti_normalize
 from ..proto.core import STATIC_CHANNELS, ProtoObjectCore, layout_for
+from ..precision import FixedPrecision, compute_dtype
+from .checks import check_finite_maps, check_span, checks_enabled
 
 __all__ = ["SaliencyOutput", "Russell2014"]
 
@@ -27,7 +29,7 @@ class SaliencyOutput(NamedTuple):
     grouping: List[Tensor]
 
 
-class Russell2014(nn.Module):
+class Russell2014(FixedPrecision, nn.Module):
     """The reference static model: S_ref = w · Σ_X N(CM_X) over intensity, colour, orientation.
 
     Args:
@@ -38,7 +40,13 @@ class Russell2014(nn.Module):
 
     Shape:
         - Input: (B, 3, H, W), float (any range; global min-max normalised) or uint8.
-        - Output: :class:`SaliencyOutput` with maps of the collapse level's size.
+        - Output: :class:`SaliencyOutput` with maps of the collapse level's size, in the module's
+          dtype (float16/bfloat16 modules compute in float32 and return half maps;
+          :mod:`avsm_torch.precision`).
+
+    Raises:
+        ValueError: a bad input (shape, NaN/inf, a value range whose min-max normalisation would
+            overflow) or, in eager mode, maps that came out non-finite (naming the channel).
 
     Example:
         >>> m = Russell2014()
@@ -79,12 +87,20 @@ class Russell2014(nn.Module):
             raise ValueError(
                 f"x: expected height and width >= {self.min_size} for the pyramid, got {x.shape[2]}x{x.shape[3]}"
             )
+        out_dtype = self._dtype_probe.dtype
+        dtype = compute_dtype(out_dtype)
+        if checks_enabled():
+            check_span(x, "x", dtype)
         with torch.autograd.profiler.record_function("avsm.features"):
-            inten, color = self.features(x, self._dtype_probe.dtype)
+            inten, color = self.features(x, dtype)
         maps = torch.cat([inten, color], dim=1)
         po = self.core(maps)
         terms = self.reference_weight * itti_normalize(po.conspicuity, self.core.norm_m)
+        if checks_enabled():
+            check_finite_maps("russell2014", terms, self.channels, {})
+        terms = terms.to(out_dtype)
         cons: Dict[str, Tensor] = {}
         for i, name in enumerate(self.channels):
             cons[name] = terms[:, i : i + 1]
-        return SaliencyOutput(terms.sum(dim=1, keepdim=True), cons, po.grouping)
+        grouping = [g.to(out_dtype) for g in po.grouping]
+        return SaliencyOutput(terms.sum(dim=1, keepdim=True), cons, grouping)

@@ -15,6 +15,8 @@ from typing import Dict, Tuple
 import torch
 from torch import Tensor, nn
 
+from ..precision import register_fixed
+
 __all__ = ["smooth_size", "SpectralCorrelator"]
 
 
@@ -49,7 +51,7 @@ class SpectralCorrelator(nn.Module):
 
     def __init__(self, kernels: Tensor) -> None:
         super().__init__()
-        self.register_buffer("kernels", kernels.clone(), persistent=False)
+        register_fixed(self, "kernels", kernels)
         self.kh = int(kernels.shape[-2])
         self.kw = int(kernels.shape[-1])
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})

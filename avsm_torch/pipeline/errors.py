@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Mapping
 
-__all__ = ["PipelineError", "UsageError", "one_line", "reword"]
+__all__ = ["PipelineError", "UsageError", "Terminated", "one_line", "reword"]
 
 
 class PipelineError(Exception):
@@ -17,6 +17,10 @@ class PipelineError(Exception):
 
 class UsageError(PipelineError):
     """A bad option value found before any work, e.g. an unknown model (``avsm`` exit code 2)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM during a run, raised like Ctrl-C so that every clean-up runs (``avsm`` exit code 143)."""
 
 
 def one_line(text: object) -> str:

@@ -18,6 +18,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from ..precision import register_fixed
 from ..ops.conv import correlate2d
 from ..ops.kernels import DEFAULT_R0, border_ownership_kernels
 from ..ops.resize import MatlabResize
@@ -92,7 +93,7 @@ class BorderOwnership(nn.Module):
             w_l[n : 2 * n, 0] = km_t[:, 0]
             w_l[2 * n : 3 * n, 1] = kp_t[:, 0]
             w_l[3 * n :, 1] = km_t[:, 0]
-        self.register_buffer("weight", w_l, persistent=False)
+        register_fixed(self, "weight", w_l)
         self.n_orient = kp.shape[0]
         self.pad = half
         self.base = float(scale_weight_base)

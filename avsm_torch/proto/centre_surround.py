@@ -13,6 +13,7 @@ from typing import List, Sequence
 import torch
 from torch import Tensor, nn
 
+from ..precision import register_fixed
 from ..ops.kernels import dog_kernel, gabor_kernel, pad_kernels
 
 __all__ = ["CentreSurround"]
@@ -48,7 +49,7 @@ class CentreSurround(nn.Module):
     ) -> None:
         super().__init__()
         dog = dog_kernel(zero_cross_radius, surround_ratio, halfsize_factor)
-        self.register_buffer("dog", torch.from_numpy(dog)[None, None].clone(), persistent=False)
+        register_fixed(self, "dog", torch.from_numpy(dog)[None, None])
         self.register_buffer("dog_index", torch.tensor(list(dog_maps), dtype=torch.long), persistent=False)
         self.n_dog = len(dog_maps)
         self.dog_pad = dog.shape[0] // 2
@@ -58,7 +59,7 @@ class CentreSurround(nn.Module):
             for a in orientations_deg
         ]
         bank = pad_kernels(gabors)
-        self.register_buffer("ori", torch.from_numpy(bank)[:, None].clone(), persistent=False)
+        register_fixed(self, "ori", torch.from_numpy(bank)[:, None])
         self.n_ori = len(gabors) if ori_map >= 0 else 0
         self.ori_pad_h = bank.shape[1] // 2
         self.ori_pad_w = bank.shape[2] // 2

@@ -13,6 +13,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from ..precision import register_fixed
 from ..ops.kernels import gabor_kernel, pad_kernels
 
 __all__ = ["EdgeEnergy"]
@@ -48,7 +49,7 @@ class EdgeEnergy(nn.Module):
         odd = [gabor_kernel(math.radians(t), wavelength, sigma, gamma, "odd", nstds) for t in orientations_deg]
         self.shapes = [[int(k.shape[0]), int(k.shape[1])] for k in even]
         bank = pad_kernels(even + odd)
-        self.register_buffer("weight", torch.from_numpy(np.ascontiguousarray(bank))[:, None].clone(), persistent=False)
+        register_fixed(self, "weight", torch.from_numpy(np.ascontiguousarray(bank))[:, None])
         self.n_orient = len(even)
 
     @torch.jit.unused

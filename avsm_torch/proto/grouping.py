@@ -20,6 +20,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from ..precision import register_fixed
 from ..ops.conv import correlate2d
 from ..ops.kernels import DEFAULT_R0, border_ownership_kernels
 from ..ops.spectral import SpectralCorrelator
@@ -58,7 +59,7 @@ class Grouping(nn.Module):
         kp, km = border_ownership_kernels(tuple(math.radians(t) for t in orientations_deg), r0, kappa, half)
         # G⁺ (figure on the K⁺ side) integrates with K⁻, G⁻ with K⁺.
         w = torch.cat([torch.from_numpy(km), torch.from_numpy(kp)], 0)[:, None]
-        self.register_buffer("weight", w.clone(), persistent=False)
+        register_fixed(self, "weight", w)
         self.n_orient = kp.shape[0]
         self.pad = half
         self.w_b = float(w_b)

@@ -18,6 +18,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from ..precision import register_fixed
 from ..ops.conv import correlate2d
 from .centre_surround import CentreSurround
 from .edges import EdgeEnergy
@@ -55,8 +56,8 @@ class LevelFilterBank(nn.Module):
         kw = max(int(k.shape[1]) for k in every)
         # every map: the DoG, then the even and odd edge Gabors; the orientation map also the
         # orientation Gabors
-        self.register_buffer("weight", _centred_bank([cs_kernels[0]] + edge_kernels, kh, kw), persistent=False)
-        self.register_buffer("ori_weight", _centred_bank(cs_kernels[1:], kh, kw), persistent=False)
+        register_fixed(self, "weight", _centred_bank([cs_kernels[0]] + edge_kernels, kh, kw))
+        register_fixed(self, "ori_weight", _centred_bank(cs_kernels[1:], kh, kw))
         self.cs = cs
         self.edges = edges
         self.ori_map = cs.ori_map
