@@ -2,27 +2,34 @@
 from __future__ import annotations
 
 import fnmatch
-from typing import Any, Callable, Dict, List
+from typing import Any, Callable, Dict, List, Optional, Sequence
 
 import torch
 from torch import nn
 
-from .config import load_config, merge_overrides
+from .config import Arg, arguments, load_config, merge_overrides
 
 __all__ = ["register_model", "create_model", "list_models", "get_config"]
 
 Builder = Callable[[Dict[str, Any]], nn.Module]
 _REGISTRY: Dict[str, Builder] = {}
+_TABLES: Dict[str, Sequence[Arg]] = {}
 _DTYPES = {"float32": torch.float32, "float64": torch.float64, "float16": torch.float16, "bfloat16": torch.bfloat16}
 
 
-def register_model(name: str) -> Callable[[Builder], Builder]:
-    """Decorator registering ``builder(cfg) -> nn.Module`` under ``name``."""
+def register_model(name: str, args: Optional[Sequence[Arg]] = None) -> Callable[[Builder], Builder]:
+    """Decorator registering ``builder(cfg) -> nn.Module`` under ``name``.
+
+    ``args``: the model's key table (:mod:`avsm_torch.models.config`); :func:`get_config`
+    validates every configuration with it.
+    """
 
     def deco(fn: Builder) -> Builder:
         if name in _REGISTRY:
             raise ValueError(f"name: model {name!r} is already registered")
         _REGISTRY[name] = fn
+        if args is not None:
+            _TABLES[name] = tuple(args)
         return fn
 
     return deco
@@ -34,10 +41,21 @@ def list_models(pattern: str = "*") -> List[str]:
 
 
 def get_config(name: str, **overrides: Any) -> Dict[str, Any]:
-    """The model's configuration (its YAML) with ``overrides`` applied and validated."""
+    """The model's configuration (its YAML) with ``overrides`` applied and validated.
+
+    Raises:
+        ValueError, TypeError: an unknown model or key, or a value its key does not take (the
+            message names the dotted key, what it expects and the value).
+    """
     if name not in _REGISTRY:
         raise ValueError(f"name: unknown model {name!r}; available: {list_models()}")
-    return merge_overrides(load_config(name), overrides, name)
+    cfg = merge_overrides(load_config(name), overrides, name)
+    dtype = cfg.get("dtype", "float32")
+    if dtype not in _DTYPES:
+        raise ValueError(f"dtype: expected one of {list(_DTYPES)}, got {dtype!r}")
+    if name in _TABLES:
+        arguments(cfg, _TABLES[name])
+    return cfg
 
 
 def create_model(name: str, compile: bool = False, **overrides: Any) -> nn.Module:

@@ -15,14 +15,14 @@ from .russell import Russell2014
 __all__ = ["build_russell2014", "build_itti1998_model"]
 
 
-@register_model("russell2014")
+@register_model("russell2014", RUSSELL_ARGS)
 def build_russell2014(cfg: Dict[str, Any]) -> Russell2014:
     """Russell et al. 2014 (channels from ``channels``, reference combination)."""
     return Russell2014(**arguments(cfg, RUSSELL_ARGS))
 
 
 def _register_avsm(name: str) -> None:
-    @register_model(name)
+    @register_model(name, AVSM_ARGS)
     def build(cfg: Dict[str, Any]):
         from .avsm import AVSMNet
 
