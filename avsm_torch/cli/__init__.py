@@ -5,7 +5,7 @@ Each subcommand lives in its own module of this package, which exposes
 :func:`main` parses, dispatches and turns errors into messages and exit codes.
 
 Exit codes: 0 success, 1 runtime error (missing or unreadable input, failure while running),
-2 usage error (bad option, unknown model), 130 interrupted.
+2 usage error (bad option, unknown model), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
 """
 from __future__ import annotations
 
@@ -51,8 +51,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         argv: the arguments without the program name (default ``sys.argv[1:]``).
 
     Returns:
-        The exit code (0 success, 1 runtime error, 2 usage error, 130 interrupted).
+        The exit code (0 success, 1 runtime error, 2 usage error, 130 interrupted, 143 terminated).
     """
+    from ..pipeline.errors import Terminated
     from .common import CLIError, UsageError
 
     parser = build_parser()
@@ -74,8 +75,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except CLIError as e:
         _error(prog, str(e))
         return 1
+    except Terminated:
+        _error(prog, "terminated (SIGTERM); the output folder holds what it held before")
+        return 143
     except KeyboardInterrupt:
-        _error(prog, "interrupted")
+        _error(prog, "interrupted; the output folder holds what it held before")
         return 130
     except (OSError, ValueError, TypeError, RuntimeError) as e:
         _error(prog, f"{type(e).__name__}: {e}")

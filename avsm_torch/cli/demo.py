@@ -25,8 +25,8 @@ import os
 import sys
 from pathlib import Path
 
-from ..io import save_image_atomic
 from ..pipeline import analyse_image, run_video
+from ..pipeline.outdir import out_path
 from ..pipeline.runtime import prepare_out_dir
 from ..synthetic.still_scene import DEFAULT_SIZE, OBJECTS, make_demo_scene
 from . import common
@@ -77,12 +77,10 @@ def run(args: argparse.Namespace) -> int:
     if args.model is None:
         args.model = "russell2014"
     h, w = args.size
-    out_dir = Path(args.out)
-    prepare_out_dir(out_dir)
+    out_dir = out_path(args.out)
     scene = make_demo_scene(h, w, args.seed)
     label = f"built-in demo scene (make_demo_scene, {h}x{w}, seed {args.seed})"
     print(f"avsm demo: synthesized {label}")
-    scene_path = save_image_atomic(out_dir / "scene.png", scene)
     summary = analyse_image(
         scene,
         out_dir,
@@ -92,9 +90,10 @@ def run(args: argparse.Namespace) -> int:
         compile=args.compile,
         input_label=label,
         extra_files={"scene.png": f"the synthetic input scene, {h}x{w}"},
+        extra_images={"scene.png": scene},
         extra_summary={"scene": {"generator": "avsm_torch.synthetic.still_scene.make_demo_scene", "height": h, "width": w,
                                  "seed": args.seed, "objects_xy_fraction": OBJECTS,
-                                 "file": scene_path.name}},
+                                 "file": "scene.png"}},
         say=common.say,
         prog="avsm demo",
     )
@@ -112,7 +111,7 @@ def run_av(args: argparse.Namespace) -> int:
     if not (math.isfinite(seconds) and 1.0 / RATE <= seconds <= 600.0):
         raise common.UsageError(f"--seconds: expected a duration between {1.0 / RATE:g} and 600 s, got {args.seconds}")
     model = args.model or "avsm1"
-    out_dir = Path(args.out)
+    out_dir = out_path(args.out)
     prepare_out_dir(out_dir)
     in_dir = out_dir / "input"
     print(f"avsm demo: synthesizing a {seconds:g} s audio-visual 360-degree clip ({h}x{w}, {RATE:g} frames/s; "

@@ -11,12 +11,13 @@ Writes into ``--out`` (default ``./avsm_out/<stem>``):
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
 from ..pipeline import analyse_image, read_image
 from ..pipeline.image import check_model_name
-from ..pipeline.runtime import prepare_out_dir
+from ..pipeline.outdir import out_path
 from . import common
 
 __all__ = ["add_parser", "run"]
@@ -50,14 +51,19 @@ def run(args: argparse.Namespace) -> int:
     """Run ``avsm image``; returns the exit code."""
     check_model_name(args.model)  # before any work: a usage error
     path = Path(args.path)
+    out_dir = out_path(args.out) if args.out is not None else Path("avsm_out") / path.stem
+    warned = []
+
+    def warn(msg: str) -> None:
+        warned.append(msg)
+        print(f"avsm image: warning: {msg}", file=sys.stderr, flush=True)
+
     t0 = time.perf_counter()
-    image = read_image(path)
+    image = read_image(path, warn=warn)
     t_read = time.perf_counter() - t0
-    out_dir = Path(args.out) if args.out is not None else Path("avsm_out") / path.stem
-    prepare_out_dir(out_dir)
     print(f"avsm image: read {path} ({image.shape[0]}x{image.shape[1]})")
     summary = analyse_image(image, out_dir, model=args.model, device=args.device, dtype=args.dtype,
                             compile=args.compile, input_label=str(path), timings={"read_s": round(t_read, 4)}, say=common.say,
-                            prog="avsm image")
+                            extra_summary={"warnings": warned}, prog="avsm image")
     common.print_image_report(summary, out_dir)
     return 0

@@ -24,10 +24,13 @@ Audio:
 
 ``--audio-format`` defaults to ``mics`` when ``--array`` is given and to ``ambix`` otherwise.
 
-Outputs in ``--out`` (default ``./avsm_out/<video name without suffix>``); every file is written
-under a temporary name and renamed only when the whole run succeeded, ``summary.json`` last, and
-the outputs an earlier run left in the folder are removed first, so after a failure nothing
-there looks complete:
+Outputs in ``--out`` (default ``./avsm_out/<video name without suffix>``; an empty ``--out`` is
+refused): the folder is locked for the run (a second run into it fails at once, naming the
+first), every file is written into a staging folder and moved in only when the whole run
+succeeded (``summary.json`` last, the manifest ``.avsm-manifest.json`` after it), and a run
+replaces or removes only files that the manifest of an earlier avsm run proves it wrote; any
+other file under an output's name stops the run before any work. After a failure, Ctrl-C or
+SIGTERM the folder holds what it held before:
 
 - ``overlay.mp4``: each frame with the model's map (``--model``) as a heat map on the fixed
   range [0, 1] and its 0.75 isocontour;
@@ -54,6 +57,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..pipeline import AV_MODELS, MAP_NAMES, default_out_dir, run_video
+from ..pipeline.outdir import out_path
 from . import common
 
 __all__ = ["add_parser", "run", "print_report"]
@@ -146,7 +150,7 @@ def add_parser(subparsers: "argparse._SubParsersAction") -> argparse.ArgumentPar
 
 def run(args: argparse.Namespace) -> int:
     """Run ``avsm run``; returns the exit code."""
-    out_dir = Path(args.out) if args.out is not None else default_out_dir(args.video)
+    out_dir = out_path(args.out) if args.out is not None else default_out_dir(args.video)
     summary = run_video(
         args.video, out_dir, audio=args.audio, audio_format=args.audio_format, array=args.array, model=args.model,
         maps=args.maps, rate=args.rate, start=args.start, end=args.end, device=args.device, batch=args.batch,

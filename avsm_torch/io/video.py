@@ -56,17 +56,21 @@ def read_frame_rgb(path: PathLike) -> np.ndarray:
         path: an image file OpenCV can decode (PNG, JPEG, TIFF, ...).
 
     Returns:
-        (H, W, 3) uint8 RGB array. Grey images are expanded to three channels, an alpha
-        channel is dropped, 16-bit images are scaled to 8 bits.
+        (H, W, 3) uint8 RGB array. Grey images are expanded to three channels, 16-bit images
+        are scaled to 8 bits, and an image with an alpha channel is composited on black
+        (a transparent pixel is black, a half-transparent one half as bright), with a
+        ``UserWarning`` saying so.
 
     Raises:
         FileNotFoundError: the file does not exist.
-        ValueError: the file is not an image OpenCV can read.
+        ValueError: the file is not an image OpenCV can read, or a JPEG whose data end before
+            the image does (OpenCV would decode it half, grey below the cut).
     """
     p = _check_path(path)
     img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
     if img is None or img.size == 0:
         raise ValueError(f"path: could not read '{p}' as an image (not an image format OpenCV can decode)")
+    _check_complete(p)
     if img.dtype == np.uint16:
         img = (img.astype(np.float32) * (255.0 / 65535.0) + 0.5).astype(np.uint8)
     elif img.dtype != np.uint8:
@@ -74,12 +78,41 @@ def read_frame_rgb(path: PathLike) -> np.ndarray:
     if img.ndim == 2:
         return np.ascontiguousarray(np.repeat(img[:, :, None], 3, axis=2))
     if img.shape[2] == 4:
-        return cv2.cvtColor(img, cv2.COLOR_BGRA2RGB)
+        alpha = img[:, :, 3:4].astype(np.float32) / 255.0
+        if bool((alpha < 1.0).any()):
+            warnings.warn(f"path: '{p.name}' has transparent pixels; the image is composited on black "
+                          f"(min alpha {float(alpha.min()):.3g})", UserWarning, stacklevel=2)
+        rgb = cv2.cvtColor(img[:, :, :3], cv2.COLOR_BGR2RGB).astype(np.float32) * alpha
+        return np.ascontiguousarray(np.clip(np.rint(rgb), 0, 255).astype(np.uint8))
     if img.shape[2] == 3:
         return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
     if img.shape[2] == 1:
         return np.ascontiguousarray(np.repeat(img, 3, axis=2))
     raise ValueError(f"path: expected 1, 3 or 4 image channels, got {img.shape[2]} in '{p}'")
+
+
+def _check_complete(p: Path) -> None:
+    """Raise ``ValueError`` for a JPEG file whose data end before its image does."""
+    with open(p, "rb") as fh:
+        magic = fh.read(2)
+    if magic != b"\xff\xd8":
+        return
+    try:
+        from PIL import Image
+    except ImportError:  # pragma: no cover - Pillow comes with matplotlib
+        with open(p, "rb") as fh:
+            data = fh.read()
+        truncated = data.rfind(b"\xff\xd9") < 0
+    else:
+        try:
+            with Image.open(p) as im:
+                im.load()
+            truncated = False
+        except OSError as e:
+            truncated = "truncated" in str(e)
+    if truncated:
+        raise ValueError(f"path: '{p}' is truncated (the JPEG data end before the image does); "
+                         "re-export or re-download the file")
 
 
 def _why_unopenable(p: Path) -> str:

@@ -5,16 +5,22 @@ image is in memory; :func:`read_image` reads an image file with errors that name
 """
 from __future__ import annotations
 
+import sys
 import time
+import warnings
 from pathlib import Path
-from typing import Any, Callable, Dict, Mapping, Optional, Tuple
+from typing import Any, Callable, Dict, List, Mapping, Optional, Tuple
 
 import numpy as np
 
-from .errors import PipelineError, UsageError
-from .runtime import CONTOUR_LEVEL, prepare_out_dir, resolve_device, versions
+from .errors import PipelineError, UsageError, one_line
+from .outdir import OutputFolder, out_path
+from .runtime import CONTOUR_LEVEL, resolve_device, versions
 
-__all__ = ["analyse_image", "read_image", "check_model_name", "build_model", "map_level", "peak_of"]
+__all__ = ["analyse_image", "read_image", "check_model_name", "build_model", "map_level", "peak_of", "IMAGE_OUTPUTS"]
+
+#: The files ``avsm image`` writes (``summary.json`` last).
+IMAGE_OUTPUTS = ("saliency.npy", "heatmap.png", "overlay.png", "summary.json")
 
 
 def check_model_name(name: str) -> None:
@@ -65,8 +71,10 @@ def peak_of(sal: np.ndarray, size: Tuple[int, int]) -> Dict[str, Any]:
     The location is where the peak cell lands on the heat map and the overlay, which put the map
     on the input with the pyramid's geometry (:func:`avsm_torch.proto.pyramid.to_frame`): the cell
     (i, j) of a level-k map is centred at ``x = (j + 0.5)·s - 0.5``, ``y = (i + 0.5)·s - 0.5``
-    with ``s = 0.7071^-(k-1)`` (a map that is no pyramid level: ``s = W/w``, ``H/h``). Ties go
-    to the first cell in row-major order.
+    with ``s = 0.7071^-(k-1)`` (a map that is no pyramid level: ``s = W/w``, ``H/h``), clamped
+    to the input (the coarse levels overhang a small input: a cell centre can lie beyond its
+    last row or column; the peak is then reported at the input's border). Ties go to the first
+    cell in row-major order.
 
     Returns:
         ``value``, ``map_row``, ``map_col``, ``x``, ``y``.
@@ -79,18 +87,31 @@ def peak_of(sal: np.ndarray, size: Tuple[int, int]) -> Dict[str, Any]:
         "value": float(sal[i, j]),
         "map_row": int(i),
         "map_col": int(j),
-        "x": round(float((j + 0.5) * sw - 0.5), 2),
-        "y": round(float((i + 0.5) * sh - 0.5), 2),
+        "x": round(min(max(float((j + 0.5) * sw - 0.5), 0.0), float(size[1] - 1)), 2),
+        "y": round(min(max(float((i + 0.5) * sh - 0.5), 0.0), float(size[0] - 1)), 2),
     }
 
 
-def read_image(path: Any) -> np.ndarray:
-    """(H, W, 3) uint8 RGB of an image file, with errors that name ``PATH``."""
+def read_image(path: Any, warn: Optional[Callable[[str], None]] = None) -> np.ndarray:
+    """(H, W, 3) uint8 RGB of an image file, with errors that name ``PATH``.
+
+    ``warn`` receives what the reading changed (an alpha channel composited on black); default:
+    printed to stderr as ``avsm image: warning: ...``. A truncated JPEG is an error.
+    """
     from ..io import read_frame_rgb
 
     p = Path(path)
     try:
-        return read_frame_rgb(p)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            img = read_frame_rgb(p)
+        for w in caught:
+            msg = "PATH: " + one_line(w.message).removeprefix("path: ")
+            if warn is not None:
+                warn(msg)
+            else:
+                print(f"avsm image: warning: {msg}", file=sys.stderr, flush=True)
+        return img
     except FileNotFoundError:
         raise PipelineError(f"PATH: no such file: '{p}'") from None
     except ValueError as e:
@@ -109,6 +130,7 @@ def analyse_image(
     compile: bool = False,
     input_label: str = "image",
     extra_files: Optional[Mapping[str, str]] = None,
+    extra_images: Optional[Mapping[str, np.ndarray]] = None,
     extra_summary: Optional[Mapping[str, Any]] = None,
     timings: Optional[Mapping[str, float]] = None,
     say: Optional[Callable[[str], None]] = None,
@@ -119,7 +141,9 @@ def analyse_image(
     Writes into ``out_dir`` (created if needed) ``saliency.npy`` (the native map on the model's
     raw scale, float32), ``heatmap.png`` and ``overlay.png`` (at the input's size; the overlay
     shows the 0.75 isocontour of the [0, 1]-rescaled map, traced on the map upsampled to the
-    input's size) and ``summary.json``.
+    input's size) and ``summary.json``, all or nothing, through
+    :class:`~avsm_torch.pipeline.outdir.OutputFolder` (locked, staged, committed by renames with
+    a manifest; only files an earlier avsm run provably wrote are replaced).
 
     Args:
         image: (H, W, 3) uint8 RGB.
@@ -127,8 +151,9 @@ def analyse_image(
         model, device, dtype: as the options of ``avsm image``.
         compile: run the model through ``torch.compile`` (``--compile``).
         input_label: what the input was (a path or a description), for the summary.
-        extra_files: more files already written into ``out_dir``, name → description, listed
-            in the summary.
+        extra_files: descriptions of more files (name → description), listed in the summary.
+        extra_images: more (H, W, 3) uint8 RGB images to write with the outputs, name → image
+            (e.g. ``avsm demo --image``'s ``scene.png``).
         extra_summary: more keys for ``summary.json``.
         timings: timings measured before (e.g. ``{"read_s": ...}``), merged into the summary.
         say: receives a note before the model runs; default: dropped.
@@ -138,18 +163,32 @@ def analyse_image(
         The summary written to ``summary.json``.
 
     Raises:
-        UsageError: an unknown model; PipelineError: CUDA unavailable, a model that cannot be
-            built or cannot run on this input.
+        UsageError: an unknown model or an empty ``out_dir``; PipelineError: CUDA unavailable, a
+            model that cannot be built or cannot run on this input, an output folder in use or
+            holding files avsm did not write under an output's name. Either way (and on Ctrl-C or
+            SIGTERM) ``out_dir`` holds what it held before.
     """
+    t_start = time.perf_counter()
+    H, W = int(image.shape[0]), int(image.shape[1])
+    dev = resolve_device(device)
+    check_model_name(model)
+    planned = list(IMAGE_OUTPUTS[:-1]) + list(extra_images or {}) + [IMAGE_OUTPUTS[-1]]
+    with OutputFolder(out_path(out_dir), planned, f"{prog} {input_label}", note=say) as folder:
+        return _analyse(image, folder, model, dev, dtype, compile, input_label, extra_files, extra_images,
+                        extra_summary, timings, say, prog, t_start)
+
+
+def _analyse(image: np.ndarray, folder: OutputFolder, model: str, dev: Any, dtype: str, compile: bool, input_label: str,
+             extra_files: Optional[Mapping[str, str]], extra_images: Optional[Mapping[str, np.ndarray]],
+             extra_summary: Optional[Mapping[str, Any]], timings: Optional[Mapping[str, float]],
+             say: Optional[Callable[[str], None]], prog: str, t_start: float) -> Dict[str, Any]:
+    """:func:`analyse_image` once its output folder is held."""
     import torch
 
     from .. import viz
     from ..io import save_image_atomic, save_json_atomic, save_npy_atomic
 
-    t_start = time.perf_counter()
-    out = prepare_out_dir(Path(out_dir))
     H, W = int(image.shape[0]), int(image.shape[1])
-    dev = resolve_device(device)
     t0 = time.perf_counter()
     net, cfg = build_model(model, dtype, dev, compile)
     level = map_level(cfg)
@@ -166,18 +205,20 @@ def analyse_image(
         if dev.type == "cuda":
             torch.cuda.synchronize()
     except (ValueError, TypeError) as e:  # e.g. an image too small for the pyramid
-        raise PipelineError(f"the model cannot run on this {H}x{W} input: {e}") from None
+        raise PipelineError(f"the model cannot run on this {H}x{W} input: {one_line(e)}") from None
     t_model = time.perf_counter() - t0
     sal = sal_t[0, 0].detach().to("cpu", torch.float32).numpy()
     h, w = sal.shape
 
     t0 = time.perf_counter()
-    sal_path = save_npy_atomic(out / "saliency.npy", sal)
-    heat_path = save_image_atomic(out / "heatmap.png", viz.heatmap(sal, size=(H, W), vmin=None, vmax=None))
+    for name, img in (extra_images or {}).items():
+        save_image_atomic(folder.path(name), img)
+    sal_path = save_npy_atomic(folder.path("saliency.npy"), sal)
+    heat_path = save_image_atomic(folder.path("heatmap.png"), viz.heatmap(sal, size=(H, W), vmin=None, vmax=None))
     contours = viz.isocontours(sal, CONTOUR_LEVEL, size=(H, W))
     # = viz.overlay(image, sal, threshold=CONTOUR_LEVEL), reusing the traced contours
     over = viz.draw_contours(viz.overlay(image, sal, threshold=CONTOUR_LEVEL, contour=False), contours)
-    over_path = save_image_atomic(out / "overlay.png", over)
+    over_path = save_image_atomic(folder.path("overlay.png"), over)
     t_write = time.perf_counter() - t0
 
     peak = peak_of(sal, (H, W))
@@ -228,5 +269,6 @@ def analyse_image(
     }
     if extra_summary:
         summary.update(extra_summary)
-    save_json_atomic(out / "summary.json", summary)
+    save_json_atomic(folder.path("summary.json"), summary)
+    folder.commit()
     return summary

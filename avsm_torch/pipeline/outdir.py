@@ -32,10 +32,10 @@ import time
 from pathlib import Path
 from typing import Any, Callable, Dict, Iterable, List, Optional, Sequence
 
-from .errors import PipelineError, Terminated
+from .errors import PipelineError, Terminated, UsageError
 from .lock import LOCK_NAME, FolderLock
 
-__all__ = ["MANIFEST_NAME", "STAGING_PREFIX", "OutputFolder", "read_manifest"]
+__all__ = ["MANIFEST_NAME", "STAGING_PREFIX", "OutputFolder", "out_path", "read_manifest"]
 
 #: The manifest of the files the last avsm run wrote into the folder.
 MANIFEST_NAME = ".avsm-manifest.json"
@@ -45,6 +45,13 @@ _MARKER = ".avsm-staging"  # inside a staging folder: proves avsm made it
 _JOURNAL = ".journal.json"  # inside a staging folder during a commit
 _ASIDE = ".replaced"  # inside a staging folder: the previous run's files during a commit
 _FORMAT = "avsm-manifest/1"
+
+
+def out_path(value: Any) -> Path:
+    """``--out`` as a path; an empty value is a :class:`UsageError` (``Path("")`` would be the current folder)."""
+    if value is None or not isinstance(value, (str, os.PathLike)) or str(value).strip() == "":
+        raise UsageError(f"--out: expected a folder, got {value!r} (write '.' for the current folder)")
+    return Path(value)
 
 
 def _stat(p: Path) -> Dict[str, int]:
@@ -120,9 +127,7 @@ class OutputFolder:
 
     def __init__(self, folder: Any, planned: Iterable[str], command: str,
                  note: Optional[Callable[[str], None]] = None) -> None:
-        if folder is None or str(folder).strip() == "":
-            raise PipelineError("--out: expected a folder, got an empty path (write '.' for the current folder)")
-        self.folder = Path(folder)
+        self.folder = out_path(folder)
         self.planned = list(dict.fromkeys(planned))
         self.command = command
         self.note = note or (lambda m: None)

@@ -4,10 +4,12 @@
 analysis rate (frames resampled by timestamp, :class:`avsm_torch.io.VideoReader`), each
 analysis frame k is paired with its audio hop (:mod:`avsm_torch.pipeline.audio_input`), and the
 pairs go through :class:`avsm_torch.models.stream.BatchedAVSMStream` (one frame of latency: the
-motion of frame t needs frame t+1; the last frame reuses the flow t−1 → t). Every output is
-written under a temporary name and renamed only when the whole run succeeded,
-``summary.json`` last, and the outputs an earlier run left in the folder are removed first, so
-after a failure nothing there looks complete.
+motion of frame t needs frame t+1; the last frame reuses the flow t−1 → t). The outputs go
+through :class:`~avsm_torch.pipeline.outdir.OutputFolder`: the folder is locked for the run,
+every output is written into a staging folder and moved in only when the whole run succeeded
+(``summary.json`` last, the manifest after it), and only files an earlier avsm run provably
+wrote are ever replaced or removed; after a failure, Ctrl-C or SIGTERM the folder holds what it
+held before.
 """
 from __future__ import annotations
 
@@ -26,7 +28,8 @@ from ..proto.core import CHANNELS  # the conspicuity maps' names, also accepted 
 from .audio_input import AudioInput, open_audio
 from .errors import PipelineError, UsageError, one_line, reword
 from .memory import rss_mb
-from .runtime import CONTOUR_LEVEL, jsonable, prepare_out_dir, resolve_device, versions
+from .outdir import OutputFolder, out_path
+from .runtime import CONTOUR_LEVEL, jsonable, resolve_device, versions
 
 __all__ = [
     "AV_MODELS",
@@ -36,6 +39,7 @@ __all__ = [
     "default_out_dir",
     "open_video",
     "paired_frames",
+    "planned_outputs",
     "run_video",
 ]
 
@@ -55,7 +59,7 @@ PANEL_TILES = (
     ("AVSM1", "avsm1"),
 )
 PANEL_CONTOURED = ("VSM", "ASM", "AVSM1")
-#: Files a run can write (an earlier run's copies are removed before a new run).
+#: Files a run can write (it writes those its options ask for, :func:`planned_outputs`).
 OUTPUT_FILES = ("overlay.mp4", "panel.mp4", "proposals.jsonl", "summary.json", "timeline.png") + tuple(
     f"{n}.npy" for n in MAP_NAMES + CHANNELS
 )
@@ -89,6 +93,16 @@ def paired_frames(reader: Any, audio_input: Optional[AudioInput]) -> Iterator[Tu
     ((C, n) tensor, or None without audio); the pairing of every run."""
     for k, t, frame in reader:
         yield k, t, frame, (audio_input.hops.hop(k) if audio_input is not None else None)
+
+
+def planned_outputs(save_maps: bool, maps: Sequence[str], proposals: bool) -> List[str]:
+    """The files a run with these options writes (``summary.json`` last)."""
+    names = ["overlay.mp4", "panel.mp4", "timeline.png"]
+    if save_maps:
+        names += [f"{n}.npy" for n in maps]
+    if proposals:
+        names.append("proposals.jsonl")
+    return names + ["summary.json"]
 
 
 def _parse_maps(text: Optional[str], channels: Sequence[str]) -> List[str]:
@@ -161,9 +175,9 @@ class _Record:
 class _VideoRun:
     """One run: the model, the writers and the record; :meth:`emit` writes one output frame."""
 
-    def __init__(self, reader: Any, audio_input: Optional[AudioInput], out_dir: Path, dev: Any, settings: _Settings,
+    def __init__(self, reader: Any, audio_input: Optional[AudioInput], folder: OutputFolder, dev: Any, settings: _Settings,
                  on_frame: Optional[Callable[[int, float], None]]) -> None:
-        self.reader, self.audio_input, self.out_dir, self.dev = reader, audio_input, out_dir, dev
+        self.reader, self.audio_input, self.folder, self.dev = reader, audio_input, folder, dev
         self.settings = settings
         self.on_frame = on_frame
         self.bar: Any = None  # the progress bar while the frames stream
@@ -187,14 +201,14 @@ class _VideoRun:
     def _open_writers(self, maps: Dict[str, np.ndarray], panel_shape: Tuple[int, int]) -> None:
         from ..io import JsonLinesWriter, MapStackWriter, VideoWriter
 
-        d, rate = self.out_dir, self.reader.rate
-        self.writers["overlay"] = VideoWriter(d / "overlay.mp4", rate, self.size)
-        self.writers["panel"] = VideoWriter(d / "panel.mp4", rate, panel_shape)
+        d, rate = self.folder, self.reader.rate
+        self.writers["overlay"] = VideoWriter(d.path("overlay.mp4"), rate, self.size)
+        self.writers["panel"] = VideoWriter(d.path("panel.mp4"), rate, panel_shape)
         if self.settings.save_maps:
             for n in self.settings.maps:
-                self.writers["npy:" + n] = MapStackWriter(d / f"{n}.npy", maps[n].shape)
+                self.writers["npy:" + n] = MapStackWriter(d.path(f"{n}.npy"), maps[n].shape)
         if self.proposer is not None:
-            self.writers["proposals"] = JsonLinesWriter(d / "proposals.jsonl")
+            self.writers["proposals"] = JsonLinesWriter(d.path("proposals.jsonl"))
 
     def _proposals(self, out: Any, k: int, t: float) -> Dict[str, Any]:
         props = self.proposer(out, image_size=self.size)[0]
@@ -287,7 +301,10 @@ class _VideoRun:
                 audio = {} if key is None else {key: self.audio_input.hops.hop(k).unsqueeze(0).to(self.dev)}
                 tc = time.perf_counter()
                 self.pending[k] = (t, rgb)
-                outs = stream.push(torch.from_numpy(rgb).permute(2, 0, 1).unsqueeze(0).to(self.dev), **audio)
+                try:
+                    outs = stream.push(torch.from_numpy(rgb).permute(2, 0, 1).unsqueeze(0).to(self.dev), **audio)
+                except (ValueError, TypeError) as e:  # e.g. maps that came out non-finite
+                    raise PipelineError(f"frame {k} (t = {t:.3f} s): {one_line(e)}") from None
                 td = time.perf_counter()
                 timings["decode"] += tb - ta
                 timings["audio_read"] += tc - tb
@@ -295,7 +312,10 @@ class _VideoRun:
                 for o in outs:
                     self.emit(o)
             tc = time.perf_counter()
-            outs = stream.flush()
+            try:
+                outs = stream.flush()
+            except (ValueError, TypeError) as e:
+                raise PipelineError(f"last frame: {one_line(e)}") from None
             timings["model"] += time.perf_counter() - tc
             for o in outs:
                 self.emit(o)
@@ -321,7 +341,7 @@ class _VideoRun:
         H, W = self.size
         for key in list(self.writers):
             self.writers.pop(key).close()
-        viz.timeline_plot(self.out_dir / "timeline.png", {m.upper(): rec.peaks[m] for m in MAP_NAMES}, reader.rate,
+        viz.timeline_plot(self.folder.path("timeline.png"), {m.upper(): rec.peaks[m] for m in MAP_NAMES}, reader.rate,
                           threshold=CONTOUR_LEVEL, start=reader.start,
                           title=f"{s.model} on {reader.path.name}  (▲ rises above 0.75, ▽ falls back)",
                           channels=rec.chan_peaks)
@@ -367,11 +387,12 @@ class _VideoRun:
         }
         if rec.rss["after_warmup_mb"] is not None and rec.rss["end_mb"] is not None:
             summary["memory"]["growth_after_warmup_mb"] = round(rec.rss["end_mb"] - rec.rss["after_warmup_mb"], 2)
-        save_json_atomic(self.out_dir / "summary.json", summary)
+        save_json_atomic(self.folder.path("summary.json"), summary)
+        self.folder.commit()
         return summary
 
     def abort(self) -> None:
-        """Remove every output of this run, streamed or committed."""
+        """Stop the streamed outputs (the staging folder, with everything in it, goes with the run)."""
         if self.bar is not None:
             self.bar.close()
         for wr in self.writers.values():
@@ -379,22 +400,6 @@ class _VideoRun:
                 wr.abort()
             except Exception:
                 pass
-        for name in OUTPUT_FILES:
-            try:
-                (self.out_dir / name).unlink()
-            except OSError:
-                pass
-
-
-def _clear_outputs(out_dir: Path) -> None:
-    """Remove an earlier run's outputs: they must not pass for this run's."""
-    for name in OUTPUT_FILES:
-        try:
-            (out_dir / name).unlink()
-        except FileNotFoundError:
-            pass
-        except IsADirectoryError:
-            raise PipelineError(f"--out: '{out_dir / name}' is a folder; it is in the way of an output file") from None
 
 
 def run_video(
@@ -452,10 +457,11 @@ def run_video(
 
     Raises:
         UsageError: a bad option value; PipelineError: an input that cannot be read or used,
-            a model that cannot be built. Either way nothing in ``out_dir`` looks complete.
+            a model that cannot be built, an output folder in use by another run or holding
+            files avsm did not write under an output's name. Either way (and on Ctrl-C or
+            SIGTERM) ``out_dir`` holds what it held before.
     """
     import torch  # noqa: F401  (imported before the run catches warnings)
-    from tqdm import tqdm
 
     say = say or (lambda m: None)
     warned: List[str] = []
@@ -487,7 +493,7 @@ def run_video(
     if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
         raise UsageError(f"--rate: expected a positive number of frames per second, got {rate!r}")
     dev = resolve_device(device)
-    out = Path(out_dir) if out_dir is not None else default_out_dir(video)
+    out = out_path(out_dir) if out_dir is not None else default_out_dir(video)
 
     with warnings.catch_warnings():
         warnings.simplefilter("always")
@@ -509,24 +515,35 @@ def run_video(
                                  band_lo=float(base_cfg["audio"]["band_hz"][0]))
         t_open = time.perf_counter() - t0
         try:
-            prepare_out_dir(out)
-            _clear_outputs(out)
-            run = _VideoRun(reader, audio_input, out, dev, settings, on_frame)
-            H, W = reader.size
-            if audio_input is None and "audio" in channels:
-                say("audio: none, the audio channel is absent (AVSM1 = VSM, AVSM2 = AVSM3 = R(VSM), ASM = 0)")
-            say(f"{prog}: {reader.path.name} {W}x{H}, {reader.fps:g} fps, {reader.duration:.2f} s -> {reader.n_frames} "
-                f"analysis frames at {reader.rate:g}/s from {reader.start:g} s; model {model} on {dev}, batch {batch}")
-            try:
-                run.bar = bar[0] = tqdm(total=reader.n_frames, desc=prog, unit="frame", file=sys.stderr,
-                                        disable=not progress, dynamic_ncols=True, mininterval=0.5)
-                t_loop = run.stream()
-                bar[0] = None
-                return run.finish(t_loop, t_open, t_all, warned)
-            except BaseException:
-                bar[0] = None
-                run.abort()
-                raise
+            folder = OutputFolder(out, planned_outputs(save_maps, settings.maps, proposals),
+                                  f"{prog} {reader.path.name}", note=note_warning)
+            with folder:
+                return _run(reader, audio_input, folder, dev, settings, on_frame, say, bar, progress, t_open, t_all, warned)
         finally:
             if audio_input is not None:
                 audio_input.hops.close()
+
+
+def _run(reader: Any, audio_input: Optional[AudioInput], folder: OutputFolder, dev: Any, settings: _Settings,
+         on_frame: Optional[Callable[[int, float], None]], say: Note, bar: List[Any], progress: bool, t_open: float,
+         t_all: float, warned: List[str]) -> Dict[str, Any]:
+    """The run once its inputs are open and its output folder is held."""
+    from tqdm import tqdm
+
+    prog, model, channels, batch = settings.prog, settings.model, settings.channels, settings.batch
+    run = _VideoRun(reader, audio_input, folder, dev, settings, on_frame)
+    H, W = reader.size
+    if audio_input is None and "audio" in channels:
+        say("audio: none, the audio channel is absent (AVSM1 = VSM, AVSM2 = AVSM3 = R(VSM), ASM = 0)")
+    say(f"{prog}: {reader.path.name} {W}x{H}, {reader.fps:g} fps, {reader.duration:.2f} s -> {reader.n_frames} "
+        f"analysis frames at {reader.rate:g}/s from {reader.start:g} s; model {model} on {dev}, batch {batch}")
+    try:
+        run.bar = bar[0] = tqdm(total=reader.n_frames, desc=prog, unit="frame", file=sys.stderr,
+                                disable=not progress, dynamic_ncols=True, mininterval=0.5)
+        t_loop = run.stream()
+        bar[0] = None
+        return run.finish(t_loop, t_open, t_all, warned)
+    except BaseException:
+        bar[0] = None
+        run.abort()
+        raise
