@@ -440,12 +440,12 @@ def test_usage_errors_and_no_audio_warning(tiny, tmp_path):
     assert float(np.abs(np.load(tmp_path / "b" / "asm.npy")).max()) == 0.0
 
 
-def test_failure_mid_run_leaves_nothing_that_looks_complete(tiny, tmp_path):
+def test_failure_mid_run_leaves_the_folder_as_it_was(tiny, tmp_path):
     d, v = tiny
     out = tmp_path / "o"
-    out.mkdir()
-    (out / "summary.json").write_text('{"stale": true}')  # an earlier run's output
-    (out / "vsm.npy").write_bytes(b"stale")
+    run_video(v, out, audio=d / "foa.wav", progress=False, say=lambda m: None)  # an earlier, complete run
+    (out / "notes.txt").write_text("the user's own file")
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
 
     def boom(k, t):
         if k == 1:
@@ -454,7 +454,7 @@ def test_failure_mid_run_leaves_nothing_that_looks_complete(tiny, tmp_path):
     with pytest.raises(RuntimeError, match="simulated"):
         run_video(v, out, audio=d / "foa.wav", save_maps=True, proposals=True, progress=False, on_frame=boom,
                   say=lambda m: None)
-    assert sorted(p.name for p in out.iterdir()) == [], sorted(p.name for p in out.iterdir())
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
 def test_installed_entry_point(tmp_path):

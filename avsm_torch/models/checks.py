@@ -83,9 +83,9 @@ def check_finite_maps(model: str, maps: Tensor, channels: List[str], fused: Dict
         for i, c in enumerate(channels):
             if not bool(torch.isfinite(maps[:, i]).all()):
                 raise ValueError(
-                    f"{model}: the {c} conspicuity map is not finite (NaN or inf) although the inputs were: "
-                    f"{INPUTS_OF.get(c, 'its input')} or the model's settings put the arithmetic out of range "
-                    f"(e.g. values too large for {maps.dtype}, or a kernel setting such as edge.lambda, bo.alpha)"
+                    f"{model}: the {c} conspicuity map came out NaN or inf from finite inputs: "
+                    f"{INPUTS_OF.get(c, 'its input')} or a setting of the model (e.g. edge.lambda, bo.alpha) "
+                    f"puts the arithmetic beyond what {maps.dtype} can hold"
                 )
     for n, t in fused.items():
         if not bool(torch.isfinite(t).all()):

@@ -175,6 +175,8 @@ def resolve_array(spec: Optional[str], default: Optional[str] = None) -> Tuple[s
             raise UsageError("--array: a microphone-array recording needs --array NAME|layout.json")
         spec = str(default)
     p = Path(spec)
+    if p.is_dir() and spec not in PRESETS:
+        raise PipelineError(f"--array: '{p}' is a folder; expected a preset ({', '.join(PRESETS)}) or a layout .json file")
     if spec.lower().endswith(".json") or (p.exists() and spec not in PRESETS):
         try:
             geom = ArrayGeometry.from_json(p)
