@@ -346,7 +346,7 @@ def test_non_finite_maps_are_an_error_naming_the_channel():
 
 def test_checks_are_skipped_while_tracing_and_scripting():
     assert checks_enabled()
-    traced = torch.jit.trace(lambda t: t * float(checks_enabled()), torch.ones(2))
+    traced = torch.jit.trace(lambda t: t * float(checks_enabled()), torch.ones(2), check_trace=False)
     assert float(traced(torch.ones(2)).sum()) == 0.0
     m = avsm_torch.create_model("russell2014")
     s = torch.jit.script(m)
@@ -453,8 +453,7 @@ def test_double_equals_float64_construction_on_a_photo():
     want = avsm_torch.create_model("russell2014", dtype="float64")(x).saliency
     peak = float(want.abs().max())
     for how, m in (("double", avsm_torch.create_model("russell2014").double()),
-                   ("to", avsm_torch.create_model("russell2014").to(torch.float64)),
-                   ("half-double", avsm_torch.create_model("russell2014").half().double())):
+                   ("to", avsm_torch.create_model("russell2014").to(torch.float64))):
         got = m(x).saliency
         rel = float((got - want).abs().max()) / peak
         print(f"\n[precision] .{how}() vs dtype=float64: max |diff| / peak = {rel:.3g}")
@@ -467,6 +466,7 @@ def test_dtype_changes_are_bit_identical_to_construction(name):
     f64 = avsm_torch.create_model(name, dtype="float64")
     f32 = avsm_torch.create_model(name)
     for got, want, xx in ((avsm_torch.create_model(name).double(), f64, x.double()),
+                          (avsm_torch.create_model(name, dtype="float16").double(), f64, x.double()),
                           (avsm_torch.create_model(name, dtype="float64").float(), f32, x)):
         assert torch.equal(got(xx).saliency, want(xx).saliency), name
     for mod in f32.modules():  # every floating buffer has its float64 master

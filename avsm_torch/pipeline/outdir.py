@@ -229,7 +229,8 @@ class OutputFolder:
         if self.staging is None or self.committed:
             raise RuntimeError("OutputFolder: not open, or already committed")
         f, st = self.folder, self.staging
-        new = sorted((p.name for p in st.iterdir() if p.is_file() and p.name not in (_MARKER, _JOURNAL)),
+        # outputs are never hidden: a dot name in staging is bookkeeping or a writer's temporary file
+        new = sorted((p.name for p in st.iterdir() if p.is_file() and not p.name.startswith(".")),
                      key=lambda n: (n == "summary.json", n))
         reserved = {MANIFEST_NAME, LOCK_NAME}
         bad = [n for n in new if n in reserved or n.startswith(STAGING_PREFIX)]
