@@ -515,7 +515,7 @@ def test_config_mirrors_constructor_and_rejects_unknown_keys():
         (torch.rand(3, 64, 64), ValueError, ["x", "(B, 3, H, W)", "[3, 64, 64]"]),
         (torch.rand(1, 4, 64, 64), ValueError, ["x", "3", "got 4"]),
         (torch.rand(1, 1, 64, 64), ValueError, ["x", "got 1"]),
-        (torch.rand(1, 3, 64, 64).to(torch.float16), TypeError, ["x", "float32", "torch.float16"]),
+        (torch.rand(1, 3, 64, 64, dtype=torch.complex64), TypeError, ["x", "float32", "torch.complex64"]),  # half is computed in float32
         (torch.randint(0, 2, (1, 3, 64, 64), dtype=torch.int32), TypeError, ["x", "torch.int32"]),
         (torch.full((1, 3, 64, 64), float("nan")), ValueError, ["x", "finite", "NaN"]),
         (torch.full((1, 3, 64, 64), float("inf")), ValueError, ["x", "finite"]),
