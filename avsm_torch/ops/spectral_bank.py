@@ -21,6 +21,7 @@ from typing import Dict
 import torch
 from torch import Tensor, nn
 
+from ..precision import register_fixed
 from .spectral import keep_spectrum, smooth_size
 
 __all__ = ["SpectralBank", "SPECTRAL_BUFFER_BYTES"]
@@ -56,7 +57,7 @@ class SpectralBank(nn.Module):
         super().__init__()
         if kernels.dim() != 4:
             raise ValueError(f"kernels: expected (C, M, kh, kw), got shape {list(kernels.shape)}")
-        self.register_buffer("kernels", kernels.clone(), persistent=False)
+        register_fixed(self, "kernels", kernels)
         self.n_in = int(kernels.shape[0])
         self.n_out = int(kernels.shape[1])
         self.kh = int(kernels.shape[2])

@@ -20,6 +20,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from ..precision import register_fixed
 from ..ops.conv import correlate2d
 from ..ops.spectral_bank import SpectralBank
 from .centre_surround import CentreSurround
@@ -63,8 +64,8 @@ class LevelFilterBank(nn.Module):
         kw = max(int(k.shape[1]) for k in every)
         # every map: the DoG, then the even and odd edge Gabors; the orientation map also the
         # orientation Gabors
-        self.register_buffer("weight", _centred_bank([cs_kernels[0]] + edge_kernels, kh, kw), persistent=False)
-        self.register_buffer("ori_weight", _centred_bank(cs_kernels[1:], kh, kw), persistent=False)
+        register_fixed(self, "weight", _centred_bank([cs_kernels[0]] + edge_kernels, kh, kw))
+        register_fixed(self, "ori_weight", _centred_bank(cs_kernels[1:], kh, kw))
         self.spectral = SpectralBank(self.weight.transpose(0, 1))
         self.ori_spectral = SpectralBank(self.ori_weight.transpose(0, 1))
         self.fft = fft
