@@ -1,4 +1,4 @@
-"""The ``avsm`` command line: ``avsm run``, ``avsm image``, ``avsm demo``, ``avsm models``.
+"""The ``avsm`` command line: ``avsm run``, ``avsm image``, ``avsm demo``, ``avsm eval``, ``avsm models``.
 
 Each subcommand lives in its own module of this package, which exposes
 ``add_parser(subparsers)`` (registers the subcommand and sets ``func``) and ``run(args) -> int``.
@@ -17,7 +17,7 @@ from typing import List, Optional, Sequence
 __all__ = ["main", "build_parser", "SUBCOMMANDS"]
 
 #: Modules of this package that define a subcommand, in the order ``--help`` lists them.
-SUBCOMMANDS = ("run", "image", "demo", "models")
+SUBCOMMANDS = ("run", "image", "demo", "eval", "models")
 
 
 def build_parser() -> argparse.ArgumentParser:
