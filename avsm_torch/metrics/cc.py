@@ -36,9 +36,11 @@ def cc(saliency: Tensor, density: Tensor, *, sphere: bool = False) -> Tensor:
     h, w = d.shape[-2:]
     wt = sphere_weights(h, w, s.device, s.dtype) if sphere else torch.ones(h, w, device=s.device, dtype=s.dtype)
     wsum = wt.sum()
+    varies = (s.amax(dim=(-2, -1)) > s.amin(dim=(-2, -1))) & (d.amax(dim=(-2, -1)) > d.amin(dim=(-2, -1)))
     s = s - (s * wt).sum(dim=(-2, -1), keepdim=True) / wsum
     d = d - (d * wt).sum(dim=(-2, -1), keepdim=True) / wsum
     cov = (s * d * wt).sum(dim=(-2, -1))
     norm = torch.sqrt((s * s * wt).sum(dim=(-2, -1)) * (d * d * wt).sum(dim=(-2, -1)))
-    score = torch.where(norm > 0, cov / torch.where(norm > 0, norm, torch.ones_like(norm)), torch.zeros_like(cov))
+    ok = varies & (norm > 0)
+    score = torch.where(ok, cov / torch.where(ok, norm, torch.ones_like(norm)), torch.zeros_like(cov))
     return finish(score.clamp(-1.0, 1.0), batched, saliency)

@@ -46,7 +46,8 @@ def nss(saliency: Tensor, fixations: Tensor, *, sphere: bool = False) -> Tensor:
     mu = (s * wt).sum(dim=(-2, -1), keepdim=True) / wsum
     var = ((s - mu) ** 2 * wt).sum(dim=(-2, -1), keepdim=True) / wsum * (n / max(n - 1, 1))
     sd = var.sqrt()
-    z = torch.where(sd > 0, (s - mu) / torch.where(sd > 0, sd, torch.ones_like(sd)), torch.zeros_like(s))
+    varies = (s.amax(dim=(-2, -1), keepdim=True) > s.amin(dim=(-2, -1), keepdim=True)) & (sd > 0)
+    z = torch.where(varies, (s - mu) / torch.where(varies, sd, torch.ones_like(sd)), torch.zeros_like(s))
     m = (f != 0).to(s.dtype)
     count = m.sum(dim=(-2, -1))
     score = (z * m).sum(dim=(-2, -1)) / count
