@@ -162,7 +162,8 @@ def evaluate(
     sample falls back to uniform) or a uniform map (``"uniform"``). ``registration="pyramid"``
     places a level-8 map on the fixation grid the way the overlays do
     (:func:`avsm_torch.upsample_to_frame`); ``"size"`` leaves the resizing to the metrics (the
-    benchmark's ``imresize`` to the fixation grid).
+    benchmark's ``imresize`` to the fixation grid). AUC-Borji and shuffled AUC of the i-th pair
+    draw their negatives with seed ``seed + i``.
 
     Returns:
         ``{"metrics", "sphere", "sigma", "baseline", "registration", "images": [{"name", <metric>:
