@@ -32,8 +32,8 @@ def emd(saliency: Tensor, density: Tensor, *, downsize: int = 32, sphere: bool =
     cubic kernel are set to 0 and both maps are divided by their sums; the score is the minimal
     cost of moving one distribution onto the other with the Euclidean distance between cell
     centres, in cells of the shrunk grid, as ground distance. The benchmark solves this with
-    Pele & Werman's FastEMD (``emd_hat_gd_metric``, extra-mass penalty 0: both masses are 1, so it
-    is the exact transport cost); here the exact network-simplex solver ``ot.emd2`` of POT
+    Pele & Werman's FastEMD (``emd_hat_gd_metric``; both masses are 1, so its extra-mass penalty
+    never applies and the result is the exact transport cost); here the exact network-simplex solver ``ot.emd2`` of POT
     (Python Optimal Transport, ``pip install pot`` or ``avsm_torch[metrics]``) computes it.
 
     ``sphere=True`` (equirectangular maps): the masses are the maps times the solid-angle weight of
