@@ -31,8 +31,9 @@ def information_gain(saliency: Tensor, fixations: Tensor, baseline: Tensor, *, s
     Args:
         saliency: (H, W) or (B, H, W) saliency map.
         fixations: binary fixation map of the same layout; non-zero = fixated pixel.
-        baseline: baseline map of the saliency map's layout (e.g. a centre bias or the fixations
-            of all other images, blurred); resized to the fixation grid like the saliency map.
+        baseline: baseline map with the batch layout of ``saliency`` and any size (e.g. a centre
+            bias or the fixations of all other images, blurred); resized to the fixation grid like
+            the saliency map (best given on that grid: a coarser one blurs the baseline).
         sphere: solid-angle weights for equirectangular maps.
         rescale: min-max normalise both maps first (the benchmark).
 

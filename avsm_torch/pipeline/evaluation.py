@@ -214,7 +214,6 @@ def evaluate(
                 base = torch.stack([match_size(d[None], s.size)[0] for d in others]).mean(0)
             else:
                 base = torch.ones(s.size, dtype=torch.float64)
-            base = match_size(base[None], tuple(sal.shape))[0]
         for m in metrics:
             if m == "auc_shuffled":
                 v = M.auc_shuffled(sal, fix, other, seed=seed + i, sphere=sphere)
