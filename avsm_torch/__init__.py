@@ -22,7 +22,9 @@ from .models import (
     SaliencyOutput,
     create_model,
     get_config,
+    is_model,
     list_models,
+    model_entrypoint,
     register_model,
     upsample_to_frame,
 )
@@ -56,6 +58,8 @@ __all__ = [
     "SubChannelLayout",
     "create_model",
     "get_config",
+    "is_model",
     "list_models",
+    "model_entrypoint",
     "register_model",
 ]

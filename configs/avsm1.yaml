@@ -5,6 +5,7 @@ name: avsm1
 description: Audio-visual saliency AVSM1 = 1/5 Σ R(CM) over I, C, O, M, A (seed paper, early fusion).
 channels: [intensity, color, orientation, motion, audio]
 output: avsm1
+frame_size: null               # [H, W]: prebuild the audio warp for this frame size (TorchScript needs it)
 fusion:
   mode: seed
   vsm_weights: {intensity: 0.25, color: 0.25, orientation: 0.25, motion: 0.25}

@@ -26,6 +26,8 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from ..ops.dft import band_dft
+from ..ops.tracing import is_tracing, portable_ops
 from .encoder import _check_band, _check_fs, band_bins
 from .sh import NORMALIZATIONS, legendre, normalization_factors, sh_colatitude_factors
 
@@ -204,6 +206,8 @@ class AudioBeamformer(nn.Module):
             win = torch.hann_window(t, periodic=True, dtype=x.dtype, device=x.device)
             x = x * win
             scale = scale / 0.375
+        if portable_ops():  # ONNX has no complex tensors: the band of the DFT as a matrix product
+            return self._real_band_covariance(band_dft(x, k_lo, k_hi), scale)
         spec = torch.fft.rfft(x, dim=-1)[:, :, k_lo:k_hi + 1]
         return self._band_covariance(spec, scale)
 
@@ -239,11 +243,14 @@ class AudioBeamformer(nn.Module):
 
     def _band_covariance(self, band: Tensor, scale: float) -> Tensor:
         b, c = band.shape[0], band.shape[1]
-        z = torch.view_as_real(band).reshape(b, c, -1)
+        return self._real_band_covariance(torch.view_as_real(band).reshape(b, c, -1), scale)
+
+    def _real_band_covariance(self, z: Tensor, scale: float) -> Tensor:
+        """R from the band's real and imaginary parts ``z`` (B, C, 2K)."""
         r = torch.matmul(z, z.transpose(1, 2)) * scale
         # Every DFT bin depends on every sample, so a NaN/inf anywhere in x makes R non-finite:
         # checking the small (B, C, C) matrix is as strict as checking x and far cheaper.
-        if not bool(torch.isfinite(r).all()):
+        if not is_tracing() and not bool(torch.isfinite(r).all()):
             raise ValueError("x: contains NaN or inf (or values so large that their power overflows)")
         return r
 

@@ -29,6 +29,7 @@ from typing import Tuple
 import torch
 from torch import Tensor, nn
 
+from ..ops.tracing import is_tracing
 from .arrays import ArrayGeometry
 from .radial import RADIAL_FILTERS, wavenumber_radius
 from .radial import radial_filter as _radial_filter
@@ -183,7 +184,7 @@ class SphericalArrayEncoder(nn.Module):
             raise TypeError("x: expected a real floating-point tensor, got " + str(x.dtype))
         if x.shape[1] != self.num_mics:
             raise ValueError("x: expected " + str(self.num_mics) + " microphone channels (dim 1), got " + str(x.shape[1]))
-        if not bool(torch.isfinite(x.sum(-1)).all()):  # one reduction pass; NaN/inf propagate through the sum
+        if not is_tracing() and not bool(torch.isfinite(x.sum(-1)).all()):  # one reduction pass; NaN/inf propagate through the sum
             raise ValueError("x: contains NaN or inf (or values so large that they overflow)")
         b, m, t = x.shape
         k_lo, d = self.radial_response(t)

@@ -16,6 +16,7 @@ import torch
 from torch import Tensor
 
 from ..ops.normalization import lin_rescale
+from ..ops.tracing import is_tracing
 
 __all__ = [
     "GREY_WEIGHTS",
@@ -51,6 +52,8 @@ def check_flow_frame(x: Tensor, name: str = "frame") -> None:
         return
     if not x.is_floating_point():
         raise TypeError(f"{name}: expected dtype uint8 (0..255) or floating point in [0, 1], got {x.dtype}")
+    if is_tracing():  # the value checks are data-dependent branches: eager mode only
+        return
     mn, mx = torch.aminmax(x)  # one pass; NaN propagates, inf shows as out of range
     lo = float(mn)
     hi = float(mx)
@@ -93,7 +96,7 @@ def to_unit_range(frame0: Tensor, frame1: Tensor) -> Tuple[Tensor, Tensor]:
     lo = pair.amin(dim=(1, 2, 3))
     hi = pair.amax(dim=(1, 2, 3))
     inside = (lo >= -0.05) & (hi <= 1.05)  # FLOAT_RANGE_TOL (TorchScript reads no module globals)
-    if bool(inside.all()):
+    if not is_tracing() and bool(inside.all()):  # a shortcut; the blend below gives the same values
         return frame0, frame1
     unit = lin_rescale(pair, 0.0, 1.0).reshape(b, 2, c, h, w)
     keep = inside.view(b, 1, 1, 1)
@@ -110,7 +113,7 @@ def check_flow(flow: Tensor, name: str = "flow", like: Optional[Tensor] = None) 
         if flow.shape[0] != like.shape[0] or flow.shape[2] != like.shape[2] or flow.shape[3] != like.shape[3]:
             want = [like.shape[0], 2, like.shape[2], like.shape[3]]
             raise ValueError(f"{name}: expected shape {want} to match the frame, got {list(flow.shape)}")
-    if not bool(torch.isfinite(flow).all()):
+    if not is_tracing() and not bool(torch.isfinite(flow).all()):
         raise ValueError(f"{name}: expected finite values, got NaN or inf")
 
 

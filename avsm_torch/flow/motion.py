@@ -41,6 +41,7 @@ import torch
 from torch import Tensor, nn
 
 from .classic import ClassicFlow
+from ..ops.tracing import hypot
 from .frames import check_flow, check_flow_frame, check_flow_frame_pair
 from .opencv import OpenCVFlow
 from .raft import RAFTFlow
@@ -102,7 +103,7 @@ class OpticalFlow(nn.Module):
 def flow_magnitude(flow: Tensor) -> Tensor:
     """M = sqrt(u² + v²). Shape: (B, 2, H, W) -> (B, 1, H, W)."""
     check_flow(flow, "flow")
-    return torch.hypot(flow[:, 0:1], flow[:, 1:2])
+    return hypot(flow[:, 0:1], flow[:, 1:2])
 
 
 class MotionMagnitude(nn.Module):
@@ -129,12 +130,12 @@ class MotionMagnitude(nn.Module):
         if flow is not None:
             check_flow_frame(frame, "frame")
             check_flow(flow, "flow", frame)
-            return torch.hypot(flow[:, 0:1], flow[:, 1:2])
+            return hypot(flow[:, 0:1], flow[:, 1:2])
         if next_frame is None:
             raise ValueError("next_frame, flow: expected exactly one of them, got neither")
         check_flow_frame_pair(frame, next_frame, "frame", "next_frame")
         uv = self.flow(frame, next_frame)
-        return torch.hypot(uv[:, 0:1], uv[:, 1:2])
+        return hypot(uv[:, 0:1], uv[:, 1:2])
 
 
 def _check_last_frame(last_frame: str) -> str:
@@ -192,7 +193,7 @@ class MotionStream:
         check_flow_frame_pair(prev, frame, "previous frame", "frame")
         uv = self.magnitude.flow(prev, frame)
         self.last_flow = uv
-        self._last_map = torch.hypot(uv[:, 0:1], uv[:, 1:2])
+        self._last_map = hypot(uv[:, 0:1], uv[:, 1:2])
         return self._last_map
 
     def flush(self) -> Optional[Tensor]:
@@ -244,7 +245,7 @@ def motion_sequence(
     for s in range(0, t - 1, int(batch_size)):
         e = min(s + int(batch_size), t - 1)
         uv = mag.flow(frames[s:e], frames[s + 1:e + 1])
-        maps.append(torch.hypot(uv[:, 0:1], uv[:, 1:2]))
+        maps.append(hypot(uv[:, 0:1], uv[:, 1:2]))
     if maps and last_frame == "reuse":
         maps.append(maps[-1][-1:])
     else:

@@ -20,6 +20,9 @@ from .features import IttiFeatures
 from .gabor import BORDERS, GaborOrientation
 from .normalization import IterativeNormalization, LocalMaxNormalization
 from .pyramid import DyadicPyramid, dyadic_sizes
+from ..ops.tracing import is_tracing
+from ..models.batching import run_image_list
+from ..models.configured import ConfiguredModel
 
 __all__ = ["FEATURES", "NORMTYPES", "IttiOutput", "Itti1998", "build_itti1998"]
 
@@ -34,7 +37,7 @@ class IttiOutput(NamedTuple):
     conspicuity: Dict[str, Tensor]
 
 
-class Itti1998(nn.Module):
+class Itti1998(ConfiguredModel):
     """SaliencyToolbox default bottom-up saliency (``defaultSaliencyParams`` + ``makeSaliencyMap``).
 
     Args:
@@ -63,7 +66,10 @@ class Itti1998(nn.Module):
           the shorter side must give ``max(map_level, min_level + min_delta)`` pyramid levels
           (32 px for the defaults).
         - Output: :class:`IttiOutput` with ``saliency`` (B, 1, h, w), h × w the size of the map
-          level (⌊H/16⌋ × ⌊W/16⌋ by default), and ``conspicuity[name]`` (B, 1, h, w).
+          level (⌊H/16⌋ × ⌊W/16⌋ by default), and ``conspicuity[name]`` (B, 1, h, w)
+          (:meth:`output_shape` gives it without running the model).
+        - Input may also be a list of (3, H_i, W_i) images of any sizes: the output is then a list
+          with, for each image, the output of the model on that image alone (batch dimension 1).
 
     Example:
         >>> m = Itti1998()
@@ -194,7 +200,7 @@ class Itti1998(nn.Module):
             x = x.to(torch.float32) / 255.0
         elif x.dtype != torch.float32 and x.dtype != torch.float64:
             raise TypeError("x: expected dtype float32, float64 or uint8, got " + str(x.dtype))
-        else:
+        elif not is_tracing():  # the value checks are data-dependent branches: eager mode only
             lo, hi = torch.aminmax(x)  # one pass; NaN propagates, inf falls outside [0, 1]
             if not (bool(lo >= 0.0) and bool(hi <= 1.0)):
                 if not bool(torch.isfinite(x).all()):
@@ -264,12 +270,30 @@ class Itti1998(nn.Module):
             stages["salmap_pre"] = pre
         return sal, cm, stages
 
+    repr_keys = ("name", "features", "min_level", "max_level", "min_delta", "max_delta", "map_level", "normtype", "dtype")
+
     def forward(self, x: Tensor) -> IttiOutput:
+        if not torch.jit.is_scripting():
+            if isinstance(x, (list, tuple)):
+                return run_image_list(self.forward, x)  # type: ignore[return-value]
         sal, cm, _ = self._run(x, False)
         cons: Dict[str, Tensor] = {}
         for f, name in enumerate(self.feature_names):
             cons[name] = cm[:, f : f + 1]
         return IttiOutput(sal, cons)
+
+    @torch.jit.unused
+    def output_shape(self, height: int, width: int, batch: int = 1) -> Tuple[int, int, int, int]:
+        """Shape of ``saliency`` (and of each conspicuity map) for (batch, 3, height, width) input.
+
+        Shape inference without data: no tensor is allocated.
+
+        Example:
+            >>> Itti1998().output_shape(240, 320)
+            (1, 1, 15, 20)
+        """
+        h, w = dyadic_sizes(int(height), int(width))[self.map_level - 1]
+        return (int(batch), 1, h, w)
 
     @torch.jit.export
     def stages(self, x: Tensor) -> Dict[str, Tensor]:

@@ -7,7 +7,7 @@ VSM, ASM and AVSM1-3 (:mod:`avsm_torch.models.fusion`).
 """
 from __future__ import annotations
 
-from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
+from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 import torch
 from torch import Tensor, nn
@@ -19,7 +19,12 @@ from ..flow.frames import to_unit_range
 from ..flow.motion import LAST_FRAME_OPTIONS, MotionMagnitude
 from ..proto.core import CHANNELS, ProtoObjectCore, layout_for
 from ..proto.pyramid import HALF_OCTAVE, to_frame
+from ..ops.normalization import lin_rescale
 from ..ops.resize import resize_to
+from ..ops.tracing import is_tracing
+from .batching import run_image_list
+from .configured import ConfiguredModel
+from .russell import core_output_shape
 
 __all__ = ["AVSMOutput", "AVSMNet", "upsample_to_frame", "OUTPUTS"]
 
@@ -49,21 +54,57 @@ class AVSMOutput(NamedTuple):
 
 
 def upsample_to_frame(
-    m: Tensor, size: Tuple[int, int], clip: bool = True, registration: str = "pyramid", factor: float = HALF_OCTAVE
+    m: Tensor,
+    size: Tuple[int, int],
+    clip: bool = True,
+    registration: str = "pyramid",
+    factor: float = HALF_OCTAVE,
+    rescale: Union[str, bool] = "auto",
 ) -> Tensor:
-    """Upsample a level-8 map (B, 1, h, w) to the frame size ``(H, W)`` (MATLAB-exact cubic).
+    """Upsample a level-8 map (…, h, w) to the frame size ``(H, W)`` (MATLAB-exact cubic), for display.
 
-    ``registration="pyramid"`` (default) places each level-8 cell where the pyramid put it
-    (:func:`~avsm_torch.proto.pyramid.to_frame`: centre (i + ½)/factor⁷ in frame pixels);
-    ``"size"`` is ALGORITHM.md §10's literal size form of Z, which stretches the level-8 grid
-    over the frame and so shifts salient regions towards the top-left corner (the coarse levels
-    overhang the frame because of the ceiling in the level sizes). With single disks of radius
-    3–20 % of the frame height, russell2014's peak lands on average 2.4 % of the height from the
-    disk centre with the pyramid registration and 6.4 % with the size form at 256×512 (1.9 vs
-    4.0 % at 480×640). Fine levels enter level 8 through the size form of the merge, so on
-    small frames (< 256 rows) small objects sit up to one level-8 cell towards the top-left of
-    their contour. ``clip`` limits the result to [0, 1] (cubic overshoot; for display, §10).
+    Args:
+        m: the map, (B, 1, h, w) or any (…, h, w).
+        size: the frame's (H, W).
+        clip: limit the result to [0, 1] (cubic overshoot; for display, ALGORITHM.md §10).
+        registration: ``"pyramid"`` (default) places each level-8 cell where the pyramid put it
+            (:func:`~avsm_torch.proto.pyramid.to_frame`: centre (i + ½)/factor⁷ in frame pixels);
+            ``"size"`` is ALGORITHM.md §10's literal size form of Z, which stretches the level-8
+            grid over the frame and so shifts salient regions towards the top-left corner (the
+            coarse levels overhang the frame because of the ceiling in the level sizes).
+        factor: the pyramid factor of the model that made the map.
+        rescale: ``"auto"`` (default): a map whose values leave [0, 1] (``russell2014``'s and
+            ``itti1998``'s raw-scale maps, a conspicuity map) is first min-max rescaled to [0, 1]
+            per map (R, ALGORITHM.md §0.4); maps already in [0, 1] (VSM, AVSM1–3) are left as
+            they are. ``True``: always rescale; ``False``: never (with ``clip`` a raw-scale map then
+            saturates at 1).
+
+    Returns:
+        (…, H, W) in the map's dtype.
+
+    With single disks of radius 3–20 % of the frame height, russell2014's peak lands on average
+    2.4 % of the height from the disk centre with the pyramid registration and 6.4 % with the
+    size form at 256×512 (1.9 vs 4.0 % at 480×640). Fine levels enter level 8 through the size
+    form of the merge, so on small frames (< 256 rows) small objects sit up to one level-8 cell
+    towards the top-left of their contour.
+
+    Example:
+        >>> import torch, avsm_torch
+        >>> m = avsm_torch.create_model("russell2014")
+        >>> sal = m(torch.rand(1, 3, 120, 160)).saliency          # raw scale, peak >> 1
+        >>> up = upsample_to_frame(sal, (120, 160))                # rescaled to [0, 1] first
+        >>> up.shape, bool(up.max() <= 1.0), bool((up == 1.0).float().mean() < 0.05)
+        (torch.Size([1, 1, 120, 160]), True, True)
     """
+    if rescale == "auto":
+        lo = m.amin(dim=(-2, -1), keepdim=True)
+        hi = m.amax(dim=(-2, -1), keepdim=True)
+        outside = (lo < 0.0) | (hi > 1.0)
+        m = torch.where(outside, lin_rescale(m, 0.0, 1.0), m)
+    elif rescale is True:
+        m = lin_rescale(m, 0.0, 1.0)
+    elif rescale is not False:
+        raise ValueError(f"rescale: expected 'auto', True or False, got {rescale!r}")
     if registration == "pyramid":
         y = to_frame(m, size, factor)
     elif registration == "size":
@@ -73,7 +114,7 @@ def upsample_to_frame(
     return y.clamp(0.0, 1.0) if clip else y
 
 
-class AVSMNet(nn.Module):
+class AVSMNet(ConfiguredModel):
     """Audio-visual saliency: frames + next frame (or flow) + spatial audio → VSM/ASM/AVSM1-3.
 
     Args:
@@ -115,7 +156,10 @@ class AVSMNet(nn.Module):
           audio channel is absent (see :class:`~avsm_torch.models.fusion.SeedFusion`).
         - audio: (B, (N+1)², T) ambiX (ACN/SN3D) frames; mics: (B, M, T) microphone frames;
           audio_map: (B, 1, n_el, n_az) ready sphere map.
-        - Output: :class:`AVSMOutput`.
+        - Output: :class:`AVSMOutput` (:meth:`output_shape` gives the maps' size without running).
+        - ``frame`` may also be a list of (3, H_i, W_i) images of any sizes, with every other
+          input given as a list of per-image tensors (no batch dimension) or not at all: the
+          output is then a list with, for each image, the model's output on it alone (batch 1).
     """
 
     def __init__(
@@ -228,6 +272,8 @@ class AVSMNet(nn.Module):
         self._warps: Dict[Tuple[int, int], SphereToImage] = {}
         self.register_buffer("_dtype_probe", torch.zeros(0), persistent=False)
 
+    repr_keys = ("name", "channels", "output", "pyramid.levels", "merge.collapse_level", "motion.estimator", "frame_size", "dtype")
+
     # ------------------------------------------------------------------ audio
     def _sphere_map(self, audio: Optional[Tensor], mics: Optional[Tensor], audio_map: Optional[Tensor], b: int) -> Optional[Tensor]:
         dtype = self._dtype_probe.dtype
@@ -241,7 +287,7 @@ class AVSMNet(nn.Module):
                 )
             if audio_map.shape[0] != b:
                 raise ValueError("audio_map: batch size " + str(audio_map.shape[0]) + " != frame batch size " + str(b))
-            if not bool(torch.isfinite(audio_map).all()):
+            if not is_tracing() and not bool(torch.isfinite(audio_map).all()):
                 raise ValueError("audio_map: expected finite values, got NaN or inf")
             return audio_map.to(dtype)
         if mics is not None:
@@ -251,7 +297,7 @@ class AVSMNet(nn.Module):
                 raise ValueError(
                     "mics: expected (B, " + str(self.num_mics) + ", T) microphone frames, got shape " + str(list(mics.shape))
                 )
-            if not bool(torch.isfinite(mics).all()):
+            if not is_tracing() and not bool(torch.isfinite(mics).all()):
                 raise ValueError("mics: expected finite values, got NaN or inf")
             audio = self.encoder(mics.to(dtype))
         if audio is None:
@@ -260,7 +306,7 @@ class AVSMNet(nn.Module):
             raise ValueError("audio: expected SH frames (B, (N+1)^2, T), got shape " + str(list(audio.shape)))
         if audio.shape[0] != b:
             raise ValueError("audio: batch size " + str(audio.shape[0]) + " != frame batch size " + str(b))
-        if not bool(torch.isfinite(audio).all()):
+        if not is_tracing() and not bool(torch.isfinite(audio).all()):
             raise ValueError("audio: expected finite values, got NaN or inf")
         c = audio.shape[1]
         order = int(round(float(c) ** 0.5)) - 1
@@ -302,7 +348,7 @@ class AVSMNet(nn.Module):
                 raise ValueError(
                     "motion_map: expected (B, 1, H, W) = " + str([b, 1, h, w]) + ", got shape " + str(list(motion_map.shape))
                 )
-            if not bool(torch.isfinite(motion_map).all()):
+            if not is_tracing() and not bool(torch.isfinite(motion_map).all()):
                 raise ValueError("motion_map: expected finite values, got NaN or inf")
             return motion_map.to(dtype)
         if flow is not None:
@@ -310,7 +356,7 @@ class AVSMNet(nn.Module):
                 raise ValueError(
                     "flow: expected (B, 2, H, W) = " + str([b, 2, h, w]) + ", got shape " + str(list(flow.shape))
                 )
-            if not bool(torch.isfinite(flow).all()):
+            if not is_tracing() and not bool(torch.isfinite(flow).all()):
                 raise ValueError("flow: expected finite values, got NaN or inf")
             f = flow.to(dtype)
             return torch.sqrt(f[:, 0:1] * f[:, 0:1] + f[:, 1:2] * f[:, 1:2])
@@ -334,6 +380,10 @@ class AVSMNet(nn.Module):
         mics: Optional[Tensor] = None,
         motion_map: Optional[Tensor] = None,
     ) -> AVSMOutput:
+        if not torch.jit.is_scripting():
+            if isinstance(frame, (list, tuple)):
+                extras = dict(next_frame=next_frame, flow=flow, audio=audio, audio_map=audio_map, mics=mics, motion_map=motion_map)
+                return run_image_list(self.forward, frame, extras, "frame")  # type: ignore[return-value]
         check_frame(frame, "frame")
         if next_frame is not None:
             check_frame(next_frame, "next_frame")
@@ -372,6 +422,21 @@ class AVSMNet(nn.Module):
         return AVSMOutput(sal, cons, fused.vsm, fused.asm, fused.avsm1, fused.avsm2, fused.avsm3, po.grouping, motion, audio_img)
 
     @torch.jit.unused
-    def upsample(self, m: Tensor, size: Tuple[int, int], clip: bool = True, registration: str = "pyramid") -> Tensor:
+    def output_shape(self, height: int, width: int, batch: int = 1) -> Tuple[int, int, int, int]:
+        """Shape of every output map (``saliency``, ``vsm`` … ``avsm3``, each conspicuity map) for
+        (batch, 3, height, width) frames; ``motion`` and ``audio`` are (batch, 1, height, width).
+
+        Shape inference without data: no tensor is allocated.
+
+        Example:
+            >>> AVSMNet().output_shape(256, 512)
+            (1, 1, 25, 47)
+        """
+        return core_output_shape(self.core, height, width, batch)
+
+    @torch.jit.unused
+    def upsample(
+        self, m: Tensor, size: Tuple[int, int], clip: bool = True, registration: str = "pyramid", rescale: Union[str, bool] = "auto"
+    ) -> Tensor:
         """Upsample any output map to the frame size; see :func:`upsample_to_frame`."""
-        return upsample_to_frame(m, size, clip, registration, self.core.pyramid.factor)
+        return upsample_to_frame(m, size, clip, registration, self.core.pyramid.factor, rescale)

@@ -184,6 +184,7 @@ AVSM_ARGS: Tuple[Arg, ...] = CORE_ARGS + (
     Arg("audio.yaw", "yaw", float),
     Arg("audio.azimuth_direction", "azimuth_direction", str),
     Arg("audio.mercator_lat_top", "mercator_lat_top", _optional(float)),
+    Arg("frame_size", "frame_size", _optional(_ints)),
 )
 
 

@@ -1,7 +1,7 @@
 """Russell et al. (2014) proto-object saliency: channels I, C, O and the reference combination."""
 from __future__ import annotations
 
-from typing import Dict, List, NamedTuple, Sequence
+from typing import Dict, List, NamedTuple, Sequence, Tuple
 
 import torch
 from torch import Tensor, nn
@@ -9,6 +9,9 @@ from torch import Tensor, nn
 from ..proto.features import FeatureExtractor, check_frame
 from ..ops.normalization import itti_normalize
 from ..proto.core import STATIC_CHANNELS, ProtoObjectCore, layout_for
+from ..proto.pyramid import pyramid_sizes
+from .batching import run_image_list
+from .configured import ConfiguredModel
 
 __all__ = ["SaliencyOutput", "Russell2014"]
 
@@ -27,7 +30,7 @@ class SaliencyOutput(NamedTuple):
     grouping: List[Tensor]
 
 
-class Russell2014(nn.Module):
+class Russell2014(ConfiguredModel):
     """The reference static model: S_ref = w · Σ_X N(CM_X) over intensity, colour, orientation.
 
     Args:
@@ -38,7 +41,10 @@ class Russell2014(nn.Module):
 
     Shape:
         - Input: (B, 3, H, W), float (any range; global min-max normalised) or uint8.
-        - Output: :class:`SaliencyOutput` with maps of the collapse level's size.
+        - Output: :class:`SaliencyOutput` with maps of the collapse level's size
+          (:meth:`output_shape` gives it without running the model).
+        - Input may also be a list of (3, H_i, W_i) images of any sizes: the output is then a list
+          with, for each image, the output of the model on that image alone (batch dimension 1).
 
     Example:
         >>> m = Russell2014()
@@ -70,8 +76,12 @@ class Russell2014(nn.Module):
         self.min_size = int(min_size)
         self.register_buffer("_dtype_probe", torch.zeros(0), persistent=False)
 
+    repr_keys = ("name", "channels", "pyramid.levels", "merge.collapse_level", "dtype")
+
     def forward(self, x: Tensor) -> SaliencyOutput:
         if not torch.jit.is_scripting():
+            if isinstance(x, (list, tuple)):
+                return run_image_list(self.forward, x)  # type: ignore[return-value]
             if not isinstance(x, torch.Tensor):
                 raise TypeError(f"x: expected a torch.Tensor (B, 3, H, W), got {type(x).__name__}")
         check_frame(x, "x")
@@ -88,3 +98,21 @@ class Russell2014(nn.Module):
         for i, name in enumerate(self.channels):
             cons[name] = terms[:, i : i + 1]
         return SaliencyOutput(terms.sum(dim=1, keepdim=True), cons, po.grouping)
+
+    @torch.jit.unused
+    def output_shape(self, height: int, width: int, batch: int = 1) -> Tuple[int, int, int, int]:
+        """Shape of ``saliency`` (and of each conspicuity map) for (batch, 3, height, width) input.
+
+        Shape inference without data: no tensor is allocated.
+
+        Example:
+            >>> Russell2014().output_shape(480, 640)
+            (1, 1, 44, 58)
+        """
+        return core_output_shape(self.core, height, width, batch)
+
+
+def core_output_shape(core: ProtoObjectCore, height: int, width: int, batch: int = 1) -> Tuple[int, int, int, int]:
+    """(batch, 1, h, w): the collapse-level size of a proto-object core's pyramid for height × width frames."""
+    h, w = pyramid_sizes(int(height), int(width), core.pyramid.levels, core.pyramid.factor)[core.merge.collapse_level - 1]
+    return (int(batch), 1, h, w)

@@ -14,6 +14,7 @@ import torch
 from torch import Tensor, nn
 
 from ..ops.kernels import gabor_kernel, pad_kernels
+from ..ops.tracing import hypot
 
 __all__ = ["EdgeEnergy"]
 
@@ -64,4 +65,4 @@ class EdgeEnergy(nn.Module):
 
     def forward(self, r: Tensor) -> Tensor:
         n = self.n_orient
-        return torch.hypot(r[:, :, :n], r[:, :, n : 2 * n])
+        return hypot(r[:, :, :n], r[:, :, n : 2 * n])

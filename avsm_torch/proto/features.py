@@ -11,6 +11,7 @@ import torch
 from torch import Tensor, nn
 
 from ..ops.normalization import lin_rescale
+from ..ops.tracing import is_tracing
 
 __all__ = ["normalize_frame", "intensity", "color_opponency", "FeatureExtractor", "check_frame"]
 
@@ -25,7 +26,7 @@ def check_frame(x: Tensor, name: str = "x") -> None:
         raise ValueError(f"{name}: expected a non-empty tensor, got shape {list(x.shape)}")
     if not (x.is_floating_point() or x.dtype == torch.uint8):
         raise TypeError(f"{name}: expected a float or uint8 tensor, got dtype {x.dtype}")
-    if x.is_floating_point() and not bool(torch.isfinite(x).all()):
+    if x.is_floating_point() and not is_tracing() and not bool(torch.isfinite(x).all()):
         raise ValueError(f"{name}: expected finite values, got NaN or inf")
 
 

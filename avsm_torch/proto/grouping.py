@@ -23,6 +23,7 @@ from torch import Tensor, nn
 from ..ops.conv import correlate2d
 from ..ops.kernels import DEFAULT_R0, border_ownership_kernels
 from ..ops.spectral import SpectralCorrelator
+from ..ops.tracing import portable_ops
 
 __all__ = ["Grouping"]
 
@@ -70,6 +71,8 @@ class Grouping(nn.Module):
 
     def _use_fft(self, x: Tensor, h: int, w: int) -> bool:
         if self.fft == "never" or h < 4 * self.pad or w < 4 * self.pad:
+            return False
+        if portable_ops():  # ONNX has no complex FFT: the direct correlation (same values to rounding)
             return False
         if self.fft == "always":
             return True
