@@ -1,6 +1,6 @@
 """avsm_torch: proto-object based audio-visual saliency as fixed-weight PyTorch modules.
 
-Example:
+Examples:
     >>> import torch, avsm_torch
     >>> m = avsm_torch.create_model("russell2014")
     >>> out = m(torch.rand(1, 3, 120, 160))

@@ -154,6 +154,10 @@ def heatmap(
 
     Returns:
         (H, W, 3) uint8 RGB.
+
+    Examples:
+        >>> heatmap(np.random.rand(12, 16), size=(48, 64)).shape
+        (48, 64, 3)
     """
     a = _as_map(m)
     lo, hi = _range(a, vmin, vmax)
@@ -208,6 +212,12 @@ def isocontours(
         A list of (N, 2) float64 arrays of ``(x, y)`` image pixel coordinates (pixel centres
         at integers, x to the right, y down). A closed contour repeats its first point at the
         end; a contour cut by the image border is open.
+
+    Examples:
+        >>> yy, xx = np.mgrid[:32, :48]
+        >>> disk = np.exp(-((yy - 16.0) ** 2 + (xx - 24.0) ** 2) / 40.0)
+        >>> [c.shape[1] for c in isocontours(disk, 0.5)]
+        [2]
     """
     a = _as_map(m)
     if isinstance(threshold, bool) or not isinstance(threshold, (int, float, np.integer, np.floating)):
@@ -231,6 +241,22 @@ def draw_contours(
     morphological dilation: ``thickness`` pixels of ``color`` over a black outline one pixel
     wider on each side (OpenCV's thick or anti-aliased polylines cost 10-100x more on the
     long contours of a noisy map). ``thickness`` defaults to ``max(2, min(H, W) // 128)``.
+
+    Args:
+        image: (H, W, 3) uint8 RGB.
+        contours: (N, 2) arrays of (x, y) pixel coordinates.
+        color: RGB of the curves.
+        thickness: line width in pixels.
+
+    Returns:
+        A new (H, W, 3) uint8 image.
+
+    Examples:
+        >>> yy, xx = np.mgrid[:32, :48]
+        >>> disk = np.exp(-((yy - 16.0) ** 2 + (xx - 24.0) ** 2) / 40.0)
+        >>> out = draw_contours(np.zeros((32, 48, 3), np.uint8), isocontours(disk, 0.5))
+        >>> out.shape, bool(out.any())
+        ((32, 48, 3), True)
     """
     img = check_rgb(image, "image").copy()
     t = max(2, min(img.shape[:2]) // 128) if thickness is None else int(thickness)
@@ -276,6 +302,12 @@ def overlay(
 
     Returns:
         (H, W, 3) uint8 RGB.
+
+    Examples:
+        >>> yy, xx = np.mgrid[:32, :48]
+        >>> disk = np.exp(-((yy - 16.0) ** 2 + (xx - 24.0) ** 2) / 40.0)
+        >>> overlay(np.zeros((32, 48, 3), np.uint8), disk).shape
+        (32, 48, 3)
     """
     img = check_rgb(image, "image")
     if not (isinstance(alpha, (int, float)) and 0.0 <= float(alpha) <= 1.0):
@@ -331,6 +363,12 @@ def panel(
 
     Returns:
         (rows · tile_h, cols · tile_w, 3) uint8 RGB with ``cols = min(ncols, 1 + len(maps))``.
+
+    Examples:
+        >>> yy, xx = np.mgrid[:32, :48]
+        >>> disk = np.exp(-((yy - 16.0) ** 2 + (xx - 24.0) ** 2) / 40.0)
+        >>> panel(np.zeros((32, 48, 3), np.uint8), {"avsm1": disk, "audio": disk}, ncols=3, tile_width=96).shape
+        (64, 288, 3)
     """
     img = check_rgb(frame, "frame")
     if not isinstance(maps, Mapping):
@@ -371,10 +409,19 @@ def panel(
 def threshold_crossings(values: Sequence[float], threshold: float = 0.75) -> Tuple[np.ndarray, np.ndarray]:
     """Frames where a series crosses ``threshold``.
 
+    Args:
+        values: the per-frame series.
+        threshold: the level (0.75).
+
     Returns:
         ``(up, down)`` int arrays: ``up`` holds the frames k with ``v[k] > threshold`` whose
         predecessor is ``<= threshold`` (frame 0 counts when it starts above), ``down`` the
         frames k with ``v[k] <= threshold`` whose predecessor is above.
+
+    Examples:
+        >>> up, down = threshold_crossings([0.2, 0.9, 0.8, 0.1, 0.95])
+        >>> up.tolist(), down.tolist()
+        ([1, 4], [3])
     """
     v = np.asarray(values, dtype=np.float64).reshape(-1)
     above = v > float(threshold)
@@ -436,6 +483,12 @@ def timeline_plot(
 
     Returns:
         The path written.
+
+    Examples:
+        >>> import os, tempfile
+        >>> path = timeline_plot(os.path.join(tempfile.mkdtemp(), "t.png"), {"avsm1": [0.2, 0.9, 0.4]}, rate=10.0)
+        >>> path.name
+        't.png'
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure

@@ -1,6 +1,6 @@
 """The Itti–Koch–Niebur 1998 baseline as D. Walther's SaliencyToolbox computes it by default (ITTI.md).
 
-Example:
+Examples:
     >>> import torch
     >>> from avsm_torch.itti import Itti1998
     >>> out = Itti1998()(torch.rand(2, 3, 480, 640))

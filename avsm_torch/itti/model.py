@@ -31,7 +31,14 @@ NORMTYPES = ("iterative", "localmax")
 
 
 class IttiOutput(NamedTuple):
-    """Saliency map (B, 1, h, w) and the weighted conspicuity maps by feature name, each (B, 1, h, w)."""
+    """Saliency map (B, 1, h, w) and the weighted conspicuity maps by feature name, each (B, 1, h, w).
+
+    Examples:
+        >>> import torch
+        >>> out = Itti1998()(torch.rand(1, 3, 64, 64))
+        >>> out.saliency.shape
+        torch.Size([1, 1, 4, 4])
+    """
 
     saliency: Tensor
     conspicuity: Dict[str, Tensor]
@@ -71,7 +78,7 @@ class Itti1998(ConfiguredModel):
         - Input may also be a list of (3, H_i, W_i) images of any sizes: the output is then a list
           with, for each image, the output of the model on that image alone (batch dimension 1).
 
-    Example:
+    Examples:
         >>> m = Itti1998()
         >>> out = m(torch.rand(1, 3, 240, 320))
         >>> out.saliency.shape, sorted(out.conspicuity)
@@ -288,7 +295,7 @@ class Itti1998(ConfiguredModel):
 
         Shape inference without data: no tensor is allocated.
 
-        Example:
+        Examples:
             >>> Itti1998().output_shape(240, 320)
             (1, 1, 15, 20)
         """

@@ -39,6 +39,12 @@ class AVSMOutput(NamedTuple):
         grouping: per level k, (B, n_channels, H_k, W_k) normalised grouping activity.
         motion: (B, 1, H, W) flow magnitude used for the motion channel (zeros if absent).
         audio: (B, 1, H, W) loudness map registered to the frame (zeros if absent).
+
+    Examples:
+        >>> import torch, avsm_torch
+        >>> out = avsm_torch.create_model("vsm")(torch.rand(1, 3, 48, 64))
+        >>> out.saliency is out.vsm, out.motion.shape
+        (True, torch.Size([1, 1, 48, 64]))
     """
 
     saliency: Tensor
@@ -88,7 +94,7 @@ def upsample_to_frame(
     form of the merge, so on small frames (< 256 rows) small objects sit up to one level-8 cell
     towards the top-left of their contour.
 
-    Example:
+    Examples:
         >>> import torch, avsm_torch
         >>> m = avsm_torch.create_model("russell2014")
         >>> sal = m(torch.rand(1, 3, 120, 160)).saliency          # raw scale, peak >> 1
@@ -120,8 +126,8 @@ class AVSMNet(ConfiguredModel):
     Args:
         channels: subset of ("intensity", "color", "orientation", "motion", "audio").
         output: which map ``saliency`` returns: "vsm", "asm", "avsm1", "avsm2" or "avsm3".
-        vsm_weights, avsm1_weights, avsm2_weights, avsm3_rescale, final_rescale,
-        conspicuity_norm_before_rescale, absent: fusion options (:class:`~avsm_torch.models.fusion.SeedFusion`).
+        vsm_weights, avsm1_weights, avsm2_weights, avsm3_rescale, final_rescale, conspicuity_norm_before_rescale, absent: fusion
+            options (:class:`~avsm_torch.models.fusion.SeedFusion`).
         lum_mask_frac: colour luminance mask (0.1).
         flow_backend: motion backend ("torch" default, scriptable; "opencv-dis",
             "opencv-farneback", "raft" run outside the graph).
@@ -160,6 +166,14 @@ class AVSMNet(ConfiguredModel):
         - ``frame`` may also be a list of (3, H_i, W_i) images of any sizes, with every other
           input given as a list of per-image tensors (no batch dimension) or not at all: the
           output is then a list with, for each image, the model's output on it alone (batch 1).
+
+    Examples:
+        >>> import torch
+        >>> m = AVSMNet(output="avsm1")
+        >>> frame, nxt = torch.rand(1, 3, 48, 64), torch.rand(1, 3, 48, 64)
+        >>> out = m(frame, next_frame=nxt, audio=0.01 * torch.randn(1, 4, 441))   # first-order ambiX
+        >>> out.avsm1.shape, sorted(out.conspicuity)
+        (torch.Size([1, 1, 6, 8]), ['audio', 'color', 'intensity', 'motion', 'orientation'])
     """
 
     def __init__(
@@ -428,7 +442,7 @@ class AVSMNet(ConfiguredModel):
 
         Shape inference without data: no tensor is allocated.
 
-        Example:
+        Examples:
             >>> AVSMNet().output_shape(256, 512)
             (1, 1, 25, 47)
         """

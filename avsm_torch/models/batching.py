@@ -18,7 +18,7 @@ __all__ = ["run_image_list", "select_batch"]
 def select_batch(out: Any, i: int) -> Any:
     """Element ``i`` of a batched output (tensors, dicts, lists and NamedTuples of them), batch dim kept.
 
-    Example:
+    Examples:
         >>> select_batch({"a": torch.zeros(3, 1, 2)}, 1)["a"].shape
         torch.Size([1, 1, 2])
     """

@@ -44,7 +44,7 @@ class FlatOutputs(nn.Module):
           ``vsm, asm, avsm1, avsm2, avsm3`` after them; every map (B, 1, h, w). :attr:`output_names`
           names them.
 
-    Example:
+    Examples:
         >>> import avsm_torch
         >>> flat = FlatOutputs(avsm_torch.create_model("russell2014"), ("x",))
         >>> flat.output_names
@@ -90,7 +90,7 @@ def example_inputs(
     Returns:
         (names, tensors): e.g. ``(["frame", "next_frame", "audio_map"], (…))``.
 
-    Example:
+    Examples:
         >>> import avsm_torch
         >>> names, xs = example_inputs(avsm_torch.create_model("avsm1"), (48, 64))
         >>> names, [tuple(x.shape) for x in xs]
@@ -126,7 +126,7 @@ def export_program(model: nn.Module, names: Sequence[str], tensors: Sequence[Ten
     One eager call first fills the model's per-size caches (resampling matrices, kernel
     spectra), so the program holds them as constants instead of recomputing them per call.
 
-    Example:
+    Examples:
         >>> import torch, avsm_torch
         >>> m = avsm_torch.create_model("itti1998")
         >>> names, xs = example_inputs(m, (64, 64))

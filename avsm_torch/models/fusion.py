@@ -64,6 +64,13 @@ class SeedFusion(nn.Module):
     Shape:
         - Input: (B, n_channels, h, w) conspicuity maps.
         - Output: :class:`FusionMaps`.
+
+    Examples:
+        >>> import torch, avsm_torch
+        >>> fusion = avsm_torch.create_model("avsm1").fusion
+        >>> maps = fusion(torch.rand(1, 5, 6, 8))
+        >>> maps.avsm1.shape, float(maps.vsm.max()) <= 1.0
+        (torch.Size([1, 1, 6, 8]), True)
     """
 
     def __init__(

@@ -18,7 +18,22 @@ _DTYPES = {"float32": torch.float32, "float64": torch.float64, "float16": torch.
 
 
 def register_model(name: str) -> Callable[[Builder], Builder]:
-    """Decorator registering ``builder(cfg) -> nn.Module`` under ``name``."""
+    """Decorator registering ``builder(cfg) -> nn.Module`` under ``name``.
+
+    The model's configuration is the YAML file ``configs/<name>.yaml`` of the package.
+
+    Args:
+        name: the model's name (unique).
+
+    Returns:
+        The decorator; it returns the builder unchanged.
+
+    Examples:
+        >>> register_model("russell2014")(lambda cfg: None)
+        Traceback (most recent call last):
+        ...
+        ValueError: name: model 'russell2014' is already registered
+    """
 
     def deco(fn: Builder) -> Builder:
         if name in _REGISTRY:
@@ -51,7 +66,7 @@ def list_models(
     Returns:
         The matching names, sorted.
 
-    Example:
+    Examples:
         >>> list_models("avsm*")
         ['avsm1', 'avsm2', 'avsm3']
         >>> list_models(["itti*", "russell*"], pretrained=True)
@@ -78,7 +93,13 @@ def _patterns(value: Union[str, Sequence[str]], name: str) -> List[str]:
 def is_model(name: str) -> bool:
     """True if ``name`` is a registered model (timm's ``is_model``).
 
-    Example:
+    Args:
+        name: a model name.
+
+    Returns:
+        Whether :func:`create_model` knows it.
+
+    Examples:
         >>> is_model("russell2014"), is_model("resnet50")
         (True, False)
     """
@@ -86,9 +107,16 @@ def is_model(name: str) -> bool:
 
 
 def model_entrypoint(name: str) -> Builder:
-    """The builder registered under ``name``: ``builder(cfg) -> nn.Module`` (cfg from :func:`get_config`).
+    """The builder registered under ``name`` (timm's ``model_entrypoint``).
 
-    Example:
+    Args:
+        name: a name from :func:`list_models`.
+
+    Returns:
+        ``builder(cfg) -> nn.Module``, cfg as :func:`get_config` gives it (no dtype cast, no
+        ``model.config``: :func:`create_model` adds those).
+
+    Examples:
         >>> model_entrypoint("russell2014").__name__
         'build_russell2014'
     """
@@ -107,7 +135,7 @@ def get_config(name: str, **overrides: Any) -> Dict[str, Any]:
     Returns:
         The resolved configuration, a nested dict (what ``model.config`` holds).
 
-    Example:
+    Examples:
         >>> get_config("russell2014", **{"pyramid.levels": 9})["pyramid"]["levels"]
         9
     """
@@ -144,7 +172,7 @@ def create_model(
     Returns:
         The model in eval mode, in the configured ``dtype``, with ``model.config`` set.
 
-    Example:
+    Examples:
         >>> m = create_model("russell2014", pretrained=False, dtype="float64")
         >>> m2 = create_model(**m.config)
         >>> m2.config == m.config

@@ -23,6 +23,12 @@ class SaliencyOutput(NamedTuple):
         saliency: (B, 1, h, w) final map at the collapse level, on the reference's scale.
         conspicuity: channel name → (B, 1, h, w) channel term; the terms sum to ``saliency``.
         grouping: per level, (B, n_channels, H_k, W_k) normalised grouping activity per channel.
+
+    Examples:
+        >>> import torch, avsm_torch
+        >>> out = avsm_torch.create_model("russell2014")(torch.rand(1, 3, 64, 64))
+        >>> bool(torch.allclose(sum(out.conspicuity.values()), out.saliency))
+        True
     """
 
     saliency: Tensor
@@ -46,11 +52,11 @@ class Russell2014(ConfiguredModel):
         - Input may also be a list of (3, H_i, W_i) images of any sizes: the output is then a list
           with, for each image, the output of the model on that image alone (batch dimension 1).
 
-    Example:
+    Examples:
         >>> m = Russell2014()
         >>> out = m(torch.rand(1, 3, 64, 64))
         >>> out.saliency.shape
-        torch.Size([1, 1, 6, 6])
+        torch.Size([1, 1, 8, 8])
     """
 
     def __init__(
@@ -105,7 +111,7 @@ class Russell2014(ConfiguredModel):
 
         Shape inference without data: no tensor is allocated.
 
-        Example:
+        Examples:
             >>> Russell2014().output_shape(480, 640)
             (1, 1, 44, 58)
         """

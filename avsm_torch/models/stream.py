@@ -68,12 +68,17 @@ class BatchedAVSMStream:
         last_frame: ``"reuse"`` or ``"zero"``, as for :class:`AVSMStream` (default: the model's).
         batch: frames per model call (>= 1).
 
-    Example:
-        >>> stream = BatchedAVSMStream(avsm_torch.create_model("avsm1"), batch=4)
+    Examples:
+        >>> import torch, avsm_torch
+        >>> stream = BatchedAVSMStream(avsm_torch.create_model("avsm1"), batch=2)
+        >>> frames = [torch.rand(1, 3, 48, 64) for _ in range(3)]
+        >>> hops = [0.01 * torch.randn(1, 4, 441) for _ in range(3)]   # first-order ambiX
         >>> outs = []
         >>> for frame, hop in zip(frames, hops):
         ...     outs += stream.push(frame, audio=hop)   # [] or the outputs now complete
         >>> outs += stream.flush()
+        >>> len(outs), outs[0].avsm1.shape
+        (3, torch.Size([1, 1, 6, 8]))
     """
 
     def __init__(self, model: nn.Module, last_frame: Optional[str] = None, batch: int = 1) -> None:
@@ -146,11 +151,16 @@ class AVSMStream:
             motion). Default: the model's ``last_frame`` (YAML ``motion.last_frame``), else
             ``"reuse"``. A one-frame sequence always gets zero motion.
 
-    Example:
+    Examples:
+        >>> import torch, avsm_torch
         >>> stream = AVSMStream(avsm_torch.create_model("avsm1"))
-        >>> for frame, hop in zip(frames, hops):
-        ...     out = stream.push(frame, audio=hop)     # None for the first frame
-        >>> last = stream.flush()
+        >>> frames = [torch.rand(1, 3, 48, 64) for _ in range(3)]
+        >>> hops = [0.01 * torch.randn(1, 4, 441) for _ in range(3)]   # first-order ambiX
+        >>> outs = [stream.push(f, audio=a) for f, a in zip(frames, hops)]
+        >>> outs[0] is None, outs[1].avsm1.shape          # one frame of latency
+        (True, torch.Size([1, 1, 6, 8]))
+        >>> stream.flush().avsm1.shape                    # the last frame
+        torch.Size([1, 1, 6, 8])
     """
 
     def __init__(self, model: nn.Module, last_frame: Optional[str] = None) -> None:

@@ -18,7 +18,7 @@ def band_dft_basis(num_samples: int, k_lo: int, k_hi: int, dtype: torch.dtype = 
 
     Built in float64 (angles reduced modulo T exactly in integers), then cast to ``dtype``.
 
-    Example:
+    Examples:
         >>> b = band_dft_basis(8, 1, 2)
         >>> b.shape
         torch.Size([8, 4])
@@ -37,7 +37,7 @@ def band_dft(x: Tensor, k_lo: int, k_hi: int) -> Tensor:
     Shape:
         x: (..., T) real -> (..., 2K), K = k_hi - k_lo + 1, (Re, Im) of each bin in turn.
 
-    Example:
+    Examples:
         >>> x = torch.randn(2, 16, dtype=torch.float64)
         >>> ref = torch.view_as_real(torch.fft.rfft(x)[:, 2:5]).reshape(2, -1)
         >>> bool(torch.allclose(band_dft(x, 2, 4), ref))

@@ -85,7 +85,17 @@ def cs_normalize(s: Tensor, m: float = 10.0) -> Tuple[Tensor, Tensor]:
 
 
 class Rescale(nn.Module):
-    """R(X) = Lin_[0,1](X) per map (the seed paper's rescale). Shape: (..., H, W) -> same."""
+    """R(X) = Lin_[0,1](X) per map (the seed paper's rescale). Shape: (..., H, W) -> same.
+
+    Shape:
+        (..., H, W) -> (..., H, W) in [0, 1].
+
+    Examples:
+        >>> import torch
+        >>> Rescale()(torch.tensor([[[2.0, 4.0], [6.0, 10.0]]]))
+        tensor([[[0.0000, 0.2500],
+                 [0.5000, 1.0000]]])
+    """
 
     def forward(self, x: Tensor) -> Tensor:
         return lin_rescale(x, 0.0, 1.0)
@@ -99,6 +109,11 @@ class IttiNorm(nn.Module):
 
     Shape:
         (..., H, W) -> (..., H, W), values in [0, 1000].
+
+    Examples:
+        >>> import torch
+        >>> IttiNorm()(torch.rand(1, 1, 16, 16)).shape
+        torch.Size([1, 1, 16, 16])
     """
 
     def __init__(self, m: float = 10.0) -> None:
@@ -110,7 +125,20 @@ class IttiNorm(nn.Module):
 
 
 class CSNorm(nn.Module):
-    """CS-pyramid normalisation N₁: returns the scaled light and dark maps (ALGORITHM.md §5)."""
+    """CS-pyramid normalisation N₁: returns the scaled light and dark maps (ALGORITHM.md §5).
+
+    Args:
+        m: upper end M of the normalisation range (10).
+
+    Shape:
+        (B, S, H, W) CS responses -> (light, dark), each (B, S, H, W).
+
+    Examples:
+        >>> import torch
+        >>> light, dark = CSNorm()(torch.randn(1, 2, 16, 16))
+        >>> light.shape, dark.shape
+        (torch.Size([1, 2, 16, 16]), torch.Size([1, 2, 16, 16]))
+    """
 
     def __init__(self, m: float = 10.0) -> None:
         super().__init__()

@@ -146,6 +146,11 @@ class MatlabResize(nn.Module):
     Shape:
         - Input: (..., H, W)
         - Output: (..., H', W')
+
+    Examples:
+        >>> import torch
+        >>> MatlabResize()(torch.rand(1, 1, 16, 16), 8, 12).shape
+        torch.Size([1, 1, 8, 12])
     """
 
     __annotations__ = {"_cache": Dict[str, Tensor]}

@@ -30,7 +30,7 @@ def is_tracing() -> bool:
     Returns:
         False in eager mode and inside TorchScript (where value checks work as in eager mode).
 
-    Example:
+    Examples:
         >>> is_tracing()
         False
     """
@@ -47,7 +47,7 @@ def _capturing() -> bool:
 def portable_ops() -> bool:
     """True where the models must use operators every ONNX runtime has (see :func:`portable`).
 
-    Example:
+    Examples:
         >>> portable_ops()
         False
         >>> with portable():
@@ -68,7 +68,7 @@ def _portable() -> bool:
 def portable() -> Iterator[None]:
     """Within the block the models trace with ONNX-friendly operators (for ``torch.onnx.export``).
 
-    Example:
+    Examples:
         >>> import torch, avsm_torch
         >>> m = avsm_torch.create_model("russell2014")
         >>> x = torch.rand(1, 3, 48, 64)
@@ -91,7 +91,7 @@ def hypot(a: Tensor, b: Tensor) -> Tensor:
     Shape:
         a, b: broadcastable tensors -> their broadcast shape.
 
-    Example:
+    Examples:
         >>> hypot(torch.tensor([3.0]), torch.tensor([4.0]))
         tensor([5.])
     """

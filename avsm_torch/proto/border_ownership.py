@@ -59,6 +59,15 @@ class BorderOwnership(nn.Module):
         - light, dark: lists over levels of (B, S, H_l, W_l)
         - edge_k: (B, S, n_orient, H_k, W_k)
         - Output: B⁺, B⁻ of level k, each (B, S, n_orient, H_k, W_k)
+
+    Examples:
+        >>> import torch
+        >>> bo = BorderOwnership()
+        >>> light = [torch.rand(1, 1, 32, 32), torch.rand(1, 1, 23, 23)]
+        >>> dark = [torch.rand(1, 1, 32, 32), torch.rand(1, 1, 23, 23)]
+        >>> bp, bm = bo(bo.side_table(light, dark), 0, torch.rand(1, 1, 4, 32, 32))
+        >>> bp.shape, bm.shape
+        (torch.Size([1, 1, 4, 32, 32]), torch.Size([1, 1, 4, 32, 32]))
     """
 
     __annotations__ = {"_cache": Dict[str, Tensor]}

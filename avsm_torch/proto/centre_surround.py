@@ -31,6 +31,12 @@ class CentreSurround(nn.Module):
     Shape:
         - dog: (B, U, H, W) DoG correlations of the level's maps; ori: (B, n_orient, H, W).
         - Output: (B, len(dog_maps) + n_orient, H, W): DoG sub-channels first, then orientations.
+
+    Examples:
+        >>> import torch
+        >>> cs = CentreSurround([0, 1], 0)
+        >>> cs(torch.rand(1, 2, 16, 16), torch.rand(1, 4, 16, 16)).shape
+        torch.Size([1, 6, 16, 16])
     """
 
     def __init__(

@@ -39,6 +39,10 @@ class SubChannelLayout(NamedTuple):
         ori_map: input-map index feeding the orientation sub-channels (-1: no orientation channel).
         ori_channel: channel index of the orientation sub-channels (-1: none).
         n_channels: number of channels.
+
+    Examples:
+        >>> layout_for(["intensity", "orientation"])
+        SubChannelLayout(dog_maps=[0], dog_channels=[0], ori_map=0, ori_channel=1, n_channels=2)
     """
 
     dog_maps: List[int]
@@ -104,6 +108,13 @@ class ProtoObjectCore(nn.Module):
     Shape:
         - Input: (B, U, H, W) input maps (U >= every index used by ``layout``).
         - Output: :class:`ProtoObjectMaps`.
+
+    Examples:
+        >>> import torch
+        >>> core = ProtoObjectCore(layout_for(["intensity", "color"]))
+        >>> out = core(torch.rand(1, 5, 64, 64))
+        >>> out.conspicuity.shape, len(out.grouping)
+        (torch.Size([1, 2, 8, 8]), 10)
     """
 
     def __init__(

@@ -33,6 +33,11 @@ class EdgeEnergy(nn.Module):
     Shape:
         - Input: (B, U, 2·n_orient, H, W) even then odd correlations of U maps.
         - Output: (B, U, n_orient, H, W)
+
+    Examples:
+        >>> import torch
+        >>> EdgeEnergy()(torch.rand(1, 1, 8, 16, 16)).shape
+        torch.Size([1, 1, 4, 16, 16])
     """
 
     def __init__(

@@ -79,6 +79,12 @@ class FeatureExtractor(nn.Module):
     Shape:
         - Input: (B, 3, H, W) float (any range) or uint8.
         - Output: (I (B, 1, H, W), C (B, 4, H, W)) in the given dtype.
+
+    Examples:
+        >>> import torch
+        >>> inten, color = FeatureExtractor()(torch.rand(1, 3, 16, 16), torch.float32)
+        >>> inten.shape, color.shape
+        (torch.Size([1, 1, 16, 16]), torch.Size([1, 4, 16, 16]))
     """
 
     def __init__(self, lum_mask_frac: float = 0.1) -> None:

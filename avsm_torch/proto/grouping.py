@@ -42,6 +42,12 @@ class Grouping(nn.Module):
     Shape:
         - bp, bm: (B, S, n_orient, H, W)
         - Output: (B, S, H, W), non-negative.
+
+    Examples:
+        >>> import torch
+        >>> g = Grouping()(torch.rand(1, 2, 4, 32, 32), torch.rand(1, 2, 4, 32, 32))
+        >>> g.shape, bool((g >= 0).all())
+        (torch.Size([1, 2, 32, 32]), True)
     """
 
     def __init__(

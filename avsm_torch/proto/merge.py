@@ -19,6 +19,13 @@ class AcrossScaleMerge(nn.Module):
     Shape:
         - Input: list over levels of (B, C, H_k, W_k)
         - Output: (B, C, H_c, W_c)
+
+    Examples:
+        >>> import torch
+        >>> from avsm_torch.proto.pyramid import ImagePyramid
+        >>> levels = ImagePyramid(10)(torch.rand(1, 2, 64, 64))
+        >>> AcrossScaleMerge(8)(levels).shape
+        torch.Size([1, 2, 8, 8])
     """
 
     def __init__(self, collapse_level: int = 8) -> None:

@@ -88,6 +88,11 @@ class ImagePyramid(nn.Module):
 
     Shape:
         (B, C, H, W) -> list of ``levels`` tensors (B, C, H_l, W_l).
+
+    Examples:
+        >>> import torch
+        >>> [tuple(p.shape[-2:]) for p in ImagePyramid(4)(torch.rand(1, 1, 64, 64))]
+        [(64, 64), (46, 46), (33, 33), (24, 24)]
     """
 
     def __init__(
