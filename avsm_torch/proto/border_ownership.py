@@ -8,6 +8,8 @@ With the default w_opp = 1 the four side products only ever appear as t₁ = L�
 t₂ = D⋆K⁺ − L⋆K⁻ (and their negatives), and
     t₁ = ½[(L − D)⋆(K⁺ + K⁻) + (L + D)⋆(K⁺ − K⁻)],  t₂ = ½[(L + D)⋆(K⁺ − K⁻) − (L − D)⋆(K⁺ + K⁻)],
 so two correlations per orientation replace four. Any other w_opp uses the four products.
+The ½ is folded into those two kernels: scaling by a power of two is exact in floating point,
+so (½A)⋆X + (½B)⋆Y gives the same bits as ½(A⋆X + B⋆Y) and saves two passes per level.
 """
 from __future__ import annotations
 
@@ -21,6 +23,7 @@ from torch import Tensor, nn
 from ..ops.conv import correlate2d
 from ..ops.kernels import DEFAULT_R0, border_ownership_kernels
 from ..ops.resize import MatlabResize
+from ..ops.spectral_bank import SpectralBank
 
 __all__ = ["BorderOwnership", "SideTable"]
 
@@ -51,6 +54,11 @@ class BorderOwnership(nn.Module):
         scale_weight_base: cross-scale weight base (0.5).
         alpha: BO gain α_bo (1).
         w_opp: opposite-polarity inhibition w_opp (1).
+        fft: side correlations through the FFT (:class:`~avsm_torch.ops.spectral_bank.SpectralBank`,
+            the two input planes' spectra shared by their side kernels) on levels of at least
+            ``fft_min_side`` pixels a side under ``"auto"``; ``"never"``: direct everywhere;
+            ``"always"``: FFT everywhere. The same correlation up to rounding.
+        fft_min_side: smallest level side for the FFT under ``"auto"`` (48).
 
     Use: ``side = bo.side_table(light, dark)`` once per frame, then ``bp, bm = bo(side, k, edge_k)``
     for each level k, so that only one level's responses exist at a time.
@@ -81,8 +89,12 @@ class BorderOwnership(nn.Module):
         scale_weight_base: float = 0.5,
         alpha: float = 1.0,
         w_opp: float = 1.0,
+        fft: str = "auto",
+        fft_min_side: int = 48,
     ) -> None:
         super().__init__()
+        if fft not in ("auto", "never", "always"):
+            raise ValueError(f"fft: expected 'auto', 'never' or 'always', got {fft!r}")
         half = int(round(halfsize_factor * r0))
         kp, km = border_ownership_kernels(tuple(math.radians(t) for t in orientations_deg), r0, kappa, half)
         kp_t = torch.from_numpy(kp)[:, None]
@@ -91,10 +103,10 @@ class BorderOwnership(nn.Module):
         # One dense correlation of the two input planes with all side kernels as output channels
         # (zero blocks where an output does not read a plane): many outputs suit CPU convolution.
         n = kp_t.shape[0]
-        if self.fast:  # inputs (L - D, L + D); outputs (L-D)⋆(K⁺+K⁻) then (L+D)⋆(K⁺-K⁻)
+        if self.fast:  # inputs (L - D, L + D); outputs (L-D)⋆½(K⁺+K⁻) then (L+D)⋆½(K⁺-K⁻)
             w_l = torch.zeros(2 * n, 2, kp.shape[1], kp.shape[2], dtype=torch.float64)
-            w_l[:n, 0] = (kp_t + km_t)[:, 0]
-            w_l[n:, 1] = (kp_t - km_t)[:, 0]
+            w_l[:n, 0] = 0.5 * (kp_t + km_t)[:, 0]
+            w_l[n:, 1] = 0.5 * (kp_t - km_t)[:, 0]
         else:  # inputs (L, D); outputs L⋆K⁺, L⋆K⁻, D⋆K⁺, D⋆K⁻
             w_l = torch.zeros(4 * n, 2, kp.shape[1], kp.shape[2], dtype=torch.float64)
             w_l[:n, 0] = kp_t[:, 0]
@@ -102,23 +114,51 @@ class BorderOwnership(nn.Module):
             w_l[2 * n : 3 * n, 1] = kp_t[:, 0]
             w_l[3 * n :, 1] = km_t[:, 0]
         self.register_buffer("weight", w_l, persistent=False)
+        # the same kernels per input plane for the FFT: plane 0 reads outputs [:P/2], plane 1 [P/2:]
+        # (fast) or both planes read (K⁺, K⁻) (general w_opp)
+        if self.fast:
+            bank = torch.stack([w_l[:n, 0], w_l[n:, 1]], 0)
+        else:
+            bank = torch.stack([w_l[: 2 * n, 0], w_l[2 * n :, 1]], 0)
+        self.spectral = SpectralBank(bank)
+        self.fft = fft
+        self.fft_min_side = int(fft_min_side)
         self.n_orient = kp.shape[0]
         self.pad = half
         self.base = float(scale_weight_base)
+        # a power of two (½ by default): its powers scale exactly
+        self.base_is_pow2 = self.base > 0.0 and math.frexp(self.base)[0] == 0.5
         self.alpha = float(alpha)
         self.w_opp = float(w_opp)
         self.resize = MatlabResize()
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})
 
-    def side_activity(self, light: Tensor, dark: Tensor) -> Tensor:
-        """Side products of one level, (B, S, P, H, W): P = 2·n_orient (fast) or 4·n_orient."""
+    def side_activity(self, light: Tensor, dark: Tensor, scale: float = 1.0) -> Tensor:
+        """Side products of one level times ``scale``, (B, S, P, H, W): P = 2·n_orient (fast)
+        or 4·n_orient. A power-of-two scale (the cross-scale weights base^(l-1) with the
+        default base ½) is applied to the two input planes instead of the P outputs: scaling
+        by 2^k is exact, so the bits are those of scaling the outputs."""
         b, s, h, w = light.shape[0], light.shape[1], light.shape[2], light.shape[3]
         if self.fast:
             x = torch.stack([light - dark, light + dark], 2)
         else:
             x = torch.stack([light, dark], 2)
-        y = correlate2d(x.reshape(b * s, 2, h, w), self.weight, padding=self.pad)
+        x = x.reshape(b * s, 2, h, w)
+        on_input = scale != 1.0 and self.base_is_pow2 and scale == self.base ** round(math.log(scale) / math.log(self.base))
+        if on_input:
+            x = x * scale
+        if self._use_fft(h, w):
+            y = self.spectral(x, "same")
+        else:
+            y = correlate2d(x, self.weight, padding=self.pad)
+        if scale != 1.0 and not on_input:
+            y = y * scale
         return y.reshape(b, s, self.weight.shape[0], h, w)
+
+    def _use_fft(self, h: int, w: int) -> bool:
+        if self.fft == "never":
+            return False
+        return self.fft == "always" or min(h, w) >= self.fft_min_side
 
     def _bag_index(self, sizes: List[List[int]], k: int, device: torch.device) -> Tensor:
         """(H_k·W_k, L − k) rows of the pixel table that feed each pixel of target level k."""
@@ -156,27 +196,31 @@ class BorderOwnership(nn.Module):
         offset = 0
         for l in range(levels):
             with torch.autograd.profiler.record_function("avsm.bo.side_activity"):
-                v = self.side_activity(light[l], dark[l])
+                v = self.side_activity(light[l], dark[l], self.base**l)
             n_px = sizes[l][0] * sizes[l][1]
             # written already weighted by base^(l-1) (autograd-safe: CopySlices)
-            table[offset : offset + n_px].copy_(v.reshape(planes, n_px).t()).mul_(self.base**l)
+            table[offset : offset + n_px].copy_(v.reshape(planes, n_px).t())
             offset += n_px
         return SideTable(table, sizes, lead + [int(self.weight.shape[0])])
 
-    def cross_scale(self, side: SideTable, k: int) -> Tensor:
-        """Ṽ^k = Σ_{l>=k} base^(l-1) · Z_nn(V^l; size_k), (B, S, P, H_k, W_k).
+    def cross_scale(self, side: SideTable, k: int, r0: int = 0, r1: int = -1) -> Tensor:
+        """Ṽ^k = Σ_{l>=k} base^(l-1) · Z_nn(V^l; size_k) on rows [r0, r1) of level k (all rows by
+        default): (B, S, P, r1 − r0, W_k).
 
         Each target pixel is the sum (a bag) of the weighted table rows its nearest neighbours
-        occupy on the levels l >= k: one ``embedding_bag`` per target level, in level order.
+        occupy on the levels l >= k: one ``embedding_bag`` per block of target rows, in level order.
         """
         sizes = side.sizes
         levels = len(sizes)
         table = side.table
-        shape = side.lead + sizes[k]
+        hk, wk = sizes[k][0], sizes[k][1]
+        if r1 < 0:
+            r1 = hk
+        shape = side.lead + [r1 - r0, wk]
         if k == levels - 1:
-            n_px = sizes[k][0] * sizes[k][1]
-            return table[table.shape[0] - n_px :].t().reshape(shape)
-        idx = self._bag_index(sizes, k, table.device)
+            start = table.shape[0] - hk * wk
+            return table[start + r0 * wk : start + r1 * wk].t().reshape(shape)
+        idx = self._bag_index(sizes, k, table.device)[r0 * wk : r1 * wk]
         acc = F.embedding_bag(idx, table, mode="sum")
         return acc.t().reshape(shape)
 
@@ -189,8 +233,8 @@ class BorderOwnership(nn.Module):
             sb = acc[:, :, n:]
             if not torch.is_grad_enabled() or not (acc.requires_grad or edge.requires_grad):
                 # the same arithmetic in place (no temporaries): t·1 is exact, e·u = u·e
-                t1 = (sa + sb).mul_(0.5)
-                t2 = (sb - sa).mul_(0.5)
+                t1 = sa + sb  # the side kernels carry the ½
+                t2 = sb - sa
                 if a != 1.0:
                     t1.mul_(a)
                     t2.mul_(a)
@@ -200,8 +244,8 @@ class BorderOwnership(nn.Module):
                 m2 = t2.neg_().add_(1.0).mul_(edge).relu_()
                 m1 = t1.neg_().add_(1.0).mul_(edge).relu_()
                 return p1.add_(p2), m2.add_(m1)
-            t1 = 0.5 * (sa + sb)  # L⋆K⁺ − D⋆K⁻
-            t2 = 0.5 * (sb - sa)  # D⋆K⁺ − L⋆K⁻
+            t1 = sa + sb  # L⋆K⁺ − D⋆K⁻ (the side kernels carry the ½)
+            t2 = sb - sa  # D⋆K⁺ − L⋆K⁻
             bp = torch.relu(edge * (1.0 + a * t1)) + torch.relu(edge * (1.0 + a * t2))
             bm = torch.relu(edge * (1.0 - a * t2)) + torch.relu(edge * (1.0 - a * t1))
             return bp, bm
@@ -212,9 +256,10 @@ class BorderOwnership(nn.Module):
         bm = torch.relu(edge * (1.0 + a * (lm - w * dp))) + torch.relu(edge * (1.0 + a * (dm - w * lp)))
         return bp, bm
 
-    def forward(self, side: SideTable, k: int, edge: Tensor) -> Tuple[Tensor, Tensor]:
-        """B⁺, B⁻ of level ``k`` (0-based) from the side table and that level's edge energy."""
+    def forward(self, side: SideTable, k: int, edge: Tensor, r0: int = 0) -> Tuple[Tensor, Tensor]:
+        """B⁺, B⁻ of level ``k`` (0-based) from the side table and that level's edge energy, on
+        the rows r0 .. r0 + edge.shape[-2] of the level (all of it by default)."""
         with torch.autograd.profiler.record_function("avsm.bo.cross_scale"):
-            acc = self.cross_scale(side, k)
+            acc = self.cross_scale(side, k, r0, r0 + edge.shape[-2])
         with torch.autograd.profiler.record_function("avsm.bo.responses"):
             return self.responses(acc, edge)
