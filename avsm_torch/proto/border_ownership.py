@@ -24,6 +24,7 @@ from ..ops.conv import correlate2d
 from ..ops.kernels import DEFAULT_R0, border_ownership_kernels
 from ..ops.resize import MatlabResize
 from ..ops.spectral_bank import SpectralBank
+from ..ops.tracing import portable_ops
 
 __all__ = ["BorderOwnership", "SideTable"]
 
@@ -156,7 +157,7 @@ class BorderOwnership(nn.Module):
         return y.reshape(b, s, self.weight.shape[0], h, w)
 
     def _use_fft(self, h: int, w: int) -> bool:
-        if self.fft == "never":
+        if self.fft == "never" or portable_ops():  # ONNX has no complex FFT: the direct correlation
             return False
         return self.fft == "always" or min(h, w) >= self.fft_min_side
 

@@ -22,6 +22,7 @@ from torch import Tensor, nn
 
 from ..ops.conv import correlate2d
 from ..ops.spectral_bank import SpectralBank
+from ..ops.tracing import portable_ops
 from .centre_surround import CentreSurround
 from .edges import EdgeEnergy
 
@@ -81,6 +82,7 @@ class LevelFilterBank(nn.Module):
         b, u, h, w = p.shape[0], p.shape[1], p.shape[2], p.shape[3]
         x = F.pad(p.reshape(b * u, 1, h, w), [self.pad_w, self.pad_w, self.pad_h, self.pad_h], mode="replicate")
         fft = self.fft == "always" or (self.fft == "auto" and min(h, w) >= self.fft_min_side)
+        fft = fft and not portable_ops()  # ONNX has no complex FFT: the direct correlation
         if fft:
             r = self.spectral(x, "valid").reshape(b, u, -1, h, w)
         else:
