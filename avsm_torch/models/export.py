@@ -42,13 +42,13 @@ class FlatOutputs(nn.Module):
     Shape:
         - Output: ``(saliency, *conspicuity maps in channel order)`` and, for AVSM models,
           ``vsm, asm, avsm1, avsm2, avsm3`` after them; every map (B, 1, h, w). :attr:`output_names`
-          names them.
+          names them (conspicuity maps ``cm_<channel>``).
 
     Examples:
         >>> import avsm_torch
         >>> flat = FlatOutputs(avsm_torch.create_model("russell2014"), ("x",))
         >>> flat.output_names
-        ['saliency', 'intensity', 'color', 'orientation']
+        ['saliency', 'cm_intensity', 'cm_color', 'cm_orientation']
     """
 
     def __init__(self, model: nn.Module, inputs: Sequence[str]) -> None:
@@ -58,7 +58,8 @@ class FlatOutputs(nn.Module):
         channels = list(getattr(model, "channels", getattr(model, "feature_names", [])))
         self.channels = channels
         self.avsm = _is_avsm(model)
-        self.output_names: List[str] = ["saliency"] + channels + (["vsm", "asm", "avsm1", "avsm2", "avsm3"] if self.avsm else [])
+        # conspicuity maps as "cm_<channel>": an output may not share a name with an input ("audio")
+        self.output_names: List[str] = ["saliency"] + ["cm_" + c for c in channels] + (["vsm", "asm", "avsm1", "avsm2", "avsm3"] if self.avsm else [])
 
     def forward(self, *tensors: Tensor) -> Tuple[Tensor, ...]:
         if len(tensors) != len(self.input_names):
