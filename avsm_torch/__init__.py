@@ -1,6 +1,6 @@
 """avsm_torch: proto-object based audio-visual saliency as fixed-weight PyTorch modules.
 
-Example:
+Examples:
     >>> import torch, avsm_torch
     >>> m = avsm_torch.create_model("russell2014")
     >>> out = m(torch.rand(1, 3, 120, 160))
@@ -22,7 +22,9 @@ from .models import (
     SaliencyOutput,
     create_model,
     get_config,
+    is_model,
     list_models,
+    model_entrypoint,
     register_model,
     upsample_to_frame,
 )
@@ -56,6 +58,8 @@ __all__ = [
     "SubChannelLayout",
     "create_model",
     "get_config",
+    "is_model",
     "list_models",
+    "model_entrypoint",
     "register_model",
 ]

@@ -7,7 +7,7 @@ VSM, ASM and AVSM1-3 (:mod:`avsm_torch.models.fusion`).
 """
 from __future__ import annotations
 
-from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
+from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple, Union
 
 import torch
 from torch import Tensor, nn
@@ -19,9 +19,14 @@ from ..flow.frames import to_unit_range
 from ..flow.motion import LAST_FRAME_OPTIONS, MotionMagnitude
 from ..proto.core import CHANNELS, ProtoObjectCore, layout_for
 from ..proto.pyramid import HALF_OCTAVE, to_frame
+from ..ops.normalization import lin_rescale
 from ..ops.resize import resize_to
 from ..precision import FixedPrecision, compute_dtype
 from .checks import check_finite_maps, check_magnitude, check_span, checks_enabled
+from ..ops.tracing import is_tracing
+from .batching import run_image_list
+from .configured import ConfiguredModel
+from .russell import core_output_shape
 
 __all__ = ["AVSMOutput", "AVSMNet", "upsample_to_frame", "OUTPUTS"]
 
@@ -36,6 +41,12 @@ class AVSMOutput(NamedTuple):
         grouping: per level k, (B, n_channels, H_k, W_k) normalised grouping activity.
         motion: (B, 1, H, W) flow magnitude used for the motion channel (zeros if absent).
         audio: (B, 1, H, W) loudness map registered to the frame (zeros if absent).
+
+    Examples:
+        >>> import torch, avsm_torch
+        >>> out = avsm_torch.create_model("vsm")(torch.rand(1, 3, 48, 64))
+        >>> out.saliency is out.vsm, out.motion.shape
+        (True, torch.Size([1, 1, 48, 64]))
     """
 
     saliency: Tensor
@@ -51,21 +62,57 @@ class AVSMOutput(NamedTuple):
 
 
 def upsample_to_frame(
-    m: Tensor, size: Tuple[int, int], clip: bool = True, registration: str = "pyramid", factor: float = HALF_OCTAVE
+    m: Tensor,
+    size: Tuple[int, int],
+    clip: bool = True,
+    registration: str = "pyramid",
+    factor: float = HALF_OCTAVE,
+    rescale: Union[str, bool] = "auto",
 ) -> Tensor:
-    """Upsample a level-8 map (B, 1, h, w) to the frame size ``(H, W)`` (MATLAB-exact cubic).
+    """Upsample a level-8 map (…, h, w) to the frame size ``(H, W)`` (MATLAB-exact cubic), for display.
 
-    ``registration="pyramid"`` (default) places each level-8 cell where the pyramid put it
-    (:func:`~avsm_torch.proto.pyramid.to_frame`: centre (i + ½)/factor⁷ in frame pixels);
-    ``"size"`` is ALGORITHM.md §10's literal size form of Z, which stretches the level-8 grid
-    over the frame and so shifts salient regions towards the top-left corner (the coarse levels
-    overhang the frame because of the ceiling in the level sizes). With single disks of radius
-    3–20 % of the frame height, russell2014's peak lands on average 2.4 % of the height from the
-    disk centre with the pyramid registration and 6.4 % with the size form at 256×512 (1.9 vs
-    4.0 % at 480×640). Fine levels enter level 8 through the size form of the merge, so on
-    small frames (< 256 rows) small objects sit up to one level-8 cell towards the top-left of
-    their contour. ``clip`` limits the result to [0, 1] (cubic overshoot; for display, §10).
+    Args:
+        m: the map, (B, 1, h, w) or any (…, h, w).
+        size: the frame's (H, W).
+        clip: limit the result to [0, 1] (cubic overshoot; for display, ALGORITHM.md §10).
+        registration: ``"pyramid"`` (default) places each level-8 cell where the pyramid put it
+            (:func:`~avsm_torch.proto.pyramid.to_frame`: centre (i + ½)/factor⁷ in frame pixels);
+            ``"size"`` is ALGORITHM.md §10's literal size form of Z, which stretches the level-8
+            grid over the frame and so shifts salient regions towards the top-left corner (the
+            coarse levels overhang the frame because of the ceiling in the level sizes).
+        factor: the pyramid factor of the model that made the map.
+        rescale: ``"auto"`` (default): a map whose values leave [0, 1] (``russell2014``'s and
+            ``itti1998``'s raw-scale maps, a conspicuity map) is first min-max rescaled to [0, 1]
+            per map (R, ALGORITHM.md §0.4); maps already in [0, 1] (VSM, AVSM1–3) are left as
+            they are. ``True``: always rescale; ``False``: never (with ``clip`` a raw-scale map then
+            saturates at 1).
+
+    Returns:
+        (…, H, W) in the map's dtype.
+
+    With single disks of radius 3–20 % of the frame height, russell2014's peak lands on average
+    2.4 % of the height from the disk centre with the pyramid registration and 6.4 % with the
+    size form at 256×512 (1.9 vs 4.0 % at 480×640). Fine levels enter level 8 through the size
+    form of the merge, so on small frames (< 256 rows) small objects sit up to one level-8 cell
+    towards the top-left of their contour.
+
+    Examples:
+        >>> import torch, avsm_torch
+        >>> m = avsm_torch.create_model("russell2014")
+        >>> sal = m(torch.rand(1, 3, 120, 160)).saliency          # raw scale, peak >> 1
+        >>> up = upsample_to_frame(sal, (120, 160))                # rescaled to [0, 1] first
+        >>> up.shape, bool(up.max() <= 1.0), bool((up == 1.0).float().mean() < 0.05)
+        (torch.Size([1, 1, 120, 160]), True, True)
     """
+    if rescale == "auto":
+        lo = m.amin(dim=(-2, -1), keepdim=True)
+        hi = m.amax(dim=(-2, -1), keepdim=True)
+        outside = (lo < 0.0) | (hi > 1.0)
+        m = torch.where(outside, lin_rescale(m, 0.0, 1.0), m)
+    elif rescale is True:
+        m = lin_rescale(m, 0.0, 1.0)
+    elif rescale is not False:
+        raise ValueError(f"rescale: expected 'auto', True or False, got {rescale!r}")
     if registration == "pyramid":
         y = to_frame(m, size, factor)
     elif registration == "size":
@@ -81,14 +128,14 @@ def _check_real(x: Tensor, name: str) -> None:
         raise TypeError(name + ": expected a real (floating-point or integer) tensor, got dtype " + str(x.dtype))
 
 
-class AVSMNet(FixedPrecision, nn.Module):
+class AVSMNet(FixedPrecision, ConfiguredModel):
     """Audio-visual saliency: frames + next frame (or flow) + spatial audio → VSM/ASM/AVSM1-3.
 
     Args:
         channels: subset of ("intensity", "color", "orientation", "motion", "audio").
         output: which map ``saliency`` returns: "vsm", "asm", "avsm1", "avsm2" or "avsm3".
-        vsm_weights, avsm1_weights, avsm2_weights, avsm3_rescale, final_rescale,
-        conspicuity_norm_before_rescale, absent: fusion options (:class:`~avsm_torch.models.fusion.SeedFusion`).
+        vsm_weights, avsm1_weights, avsm2_weights, avsm3_rescale, final_rescale, conspicuity_norm_before_rescale, absent: fusion
+            options (:class:`~avsm_torch.models.fusion.SeedFusion`).
         lum_mask_frac: colour luminance mask (0.1).
         flow_backend: motion backend ("torch" default, scriptable; "opencv-dis",
             "opencv-farneback", "raft" run outside the graph).
@@ -123,7 +170,18 @@ class AVSMNet(FixedPrecision, nn.Module):
           audio channel is absent (see :class:`~avsm_torch.models.fusion.SeedFusion`).
         - audio: (B, (N+1)², T) ambiX (ACN/SN3D) frames; mics: (B, M, T) microphone frames;
           audio_map: (B, 1, n_el, n_az) ready sphere map.
-        - Output: :class:`AVSMOutput`.
+        - Output: :class:`AVSMOutput` (:meth:`output_shape` gives the maps' size without running).
+        - ``frame`` may also be a list of (3, H_i, W_i) images of any sizes, with every other
+          input given as a list of per-image tensors (no batch dimension) or not at all: the
+          output is then a list with, for each image, the model's output on it alone (batch 1).
+
+    Examples:
+        >>> import torch
+        >>> m = AVSMNet(output="avsm1")
+        >>> frame, nxt = torch.rand(1, 3, 48, 64), torch.rand(1, 3, 48, 64)
+        >>> out = m(frame, next_frame=nxt, audio=0.01 * torch.randn(1, 4, 441))   # first-order ambiX
+        >>> out.avsm1.shape, sorted(out.conspicuity)
+        (torch.Size([1, 1, 6, 8]), ['audio', 'color', 'intensity', 'motion', 'orientation'])
     """
 
     def __init__(
@@ -235,6 +293,8 @@ class AVSMNet(FixedPrecision, nn.Module):
             self.warp_size = (-1, -1)
         self._warps: Dict[Tuple[int, int], SphereToImage] = {}
         self.register_buffer("_dtype_probe", torch.zeros(0), persistent=False)
+
+    repr_keys = ("name", "channels", "output", "pyramid.levels", "merge.collapse_level", "motion.estimator", "frame_size", "dtype")
 
     # ------------------------------------------------------------------ audio
     def _sphere_map(self, audio: Optional[Tensor], mics: Optional[Tensor], audio_map: Optional[Tensor], b: int) -> Optional[Tensor]:
@@ -353,6 +413,10 @@ class AVSMNet(FixedPrecision, nn.Module):
         mics: Optional[Tensor] = None,
         motion_map: Optional[Tensor] = None,
     ) -> AVSMOutput:
+        if not torch.jit.is_scripting():
+            if isinstance(frame, (list, tuple)):
+                extras = dict(next_frame=next_frame, flow=flow, audio=audio, audio_map=audio_map, mics=mics, motion_map=motion_map)
+                return run_image_list(self.forward, frame, extras, "frame")  # type: ignore[return-value]
         check_frame(frame, "frame")
         if next_frame is not None:
             check_frame(next_frame, "next_frame")
@@ -404,6 +468,21 @@ class AVSMNet(FixedPrecision, nn.Module):
         )
 
     @torch.jit.unused
-    def upsample(self, m: Tensor, size: Tuple[int, int], clip: bool = True, registration: str = "pyramid") -> Tensor:
+    def output_shape(self, height: int, width: int, batch: int = 1) -> Tuple[int, int, int, int]:
+        """Shape of every output map (``saliency``, ``vsm`` … ``avsm3``, each conspicuity map) for
+        (batch, 3, height, width) frames; ``motion`` and ``audio`` are (batch, 1, height, width).
+
+        Shape inference without data: no tensor is allocated.
+
+        Examples:
+            >>> AVSMNet().output_shape(256, 512)
+            (1, 1, 25, 47)
+        """
+        return core_output_shape(self.core, height, width, batch)
+
+    @torch.jit.unused
+    def upsample(
+        self, m: Tensor, size: Tuple[int, int], clip: bool = True, registration: str = "pyramid", rescale: Union[str, bool] = "auto"
+    ) -> Tensor:
         """Upsample any output map to the frame size; see :func:`upsample_to_frame`."""
-        return upsample_to_frame(m, size, clip, registration, self.core.pyramid.factor)
+        return upsample_to_frame(m, size, clip, registration, self.core.pyramid.factor, rescale)

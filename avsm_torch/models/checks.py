@@ -28,7 +28,7 @@ INPUTS_OF: Dict[str, str] = {
 
 @torch.jit.unused
 def _tracing_or_compiling() -> bool:
-    if torch.jit.is_tracing():
+    if torch.jit.is_tracing() or torch.onnx.is_in_onnx_export():
         return True
     compiler = getattr(torch, "compiler", None)
     return bool(compiler is not None and hasattr(compiler, "is_compiling") and compiler.is_compiling())

@@ -303,6 +303,7 @@ AVSM_ARGS: Tuple[Arg, ...] = CORE_ARGS + (
     Arg("audio.yaw", "yaw", _real()),
     Arg("audio.azimuth_direction", "azimuth_direction", _one_of("audio.azimuth_direction", ("left", "right"))),
     Arg("audio.mercator_lat_top", "mercator_lat_top", _optional(_real(0.0, math.pi / 2, lo_open=True, hi_open=True))),
+    Arg("frame_size", "frame_size", _optional(_sequence(_integer(1), length=2))),
 )
 
 

@@ -1,7 +1,7 @@
 """Russell et al. (2014) proto-object saliency: channels I, C, O and the reference combination."""
 from __future__ import annotations
 
-from typing import Dict, List, NamedTuple, Sequence
+from typing import Dict, List, NamedTuple, Sequence, Tuple
 
 import torch
 from torch import Tensor, nn
@@ -11,6 +11,9 @@ from ..ops.normalization import itti_normalize
 from ..proto.core import STATIC_CHANNELS, ProtoObjectCore, layout_for
 from ..precision import FixedPrecision, compute_dtype
 from .checks import check_finite_maps, check_span, checks_enabled
+from ..proto.pyramid import pyramid_sizes
+from .batching import run_image_list
+from .configured import ConfiguredModel
 
 __all__ = ["SaliencyOutput", "Russell2014"]
 
@@ -22,6 +25,12 @@ class SaliencyOutput(NamedTuple):
         saliency: (B, 1, h, w) final map at the collapse level, on the reference's scale.
         conspicuity: channel name → (B, 1, h, w) channel term; the terms sum to ``saliency``.
         grouping: per level, (B, n_channels, H_k, W_k) normalised grouping activity per channel.
+
+    Examples:
+        >>> import torch, avsm_torch
+        >>> out = avsm_torch.create_model("russell2014")(torch.rand(1, 3, 64, 64))
+        >>> bool(torch.allclose(sum(out.conspicuity.values()), out.saliency))
+        True
     """
 
     saliency: Tensor
@@ -29,7 +38,7 @@ class SaliencyOutput(NamedTuple):
     grouping: List[Tensor]
 
 
-class Russell2014(FixedPrecision, nn.Module):
+class Russell2014(FixedPrecision, ConfiguredModel):
     """The reference static model: S_ref = w · Σ_X N(CM_X) over intensity, colour, orientation.
 
     Args:
@@ -40,6 +49,10 @@ class Russell2014(FixedPrecision, nn.Module):
 
     Shape:
         - Input: (B, 3, H, W), float (any range; global min-max normalised) or uint8.
+        - Output: :class:`SaliencyOutput` with maps of the collapse level's size
+          (:meth:`output_shape` gives it without running the model).
+        - Input may also be a list of (3, H_i, W_i) images of any sizes: the output is then a list
+          with, for each image, the output of the model on that image alone (batch dimension 1).
         - Output: :class:`SaliencyOutput` with maps of the collapse level's size, in the module's
           dtype (float16/bfloat16 modules compute in float32 and return half maps;
           :mod:`avsm_torch.precision`).
@@ -48,11 +61,11 @@ class Russell2014(FixedPrecision, nn.Module):
         ValueError: a bad input (shape, NaN/inf, a value range whose min-max normalisation would
             overflow) or, in eager mode, maps that came out non-finite (naming the channel).
 
-    Example:
+    Examples:
         >>> m = Russell2014()
         >>> out = m(torch.rand(1, 3, 64, 64))
         >>> out.saliency.shape
-        torch.Size([1, 1, 6, 6])
+        torch.Size([1, 1, 8, 8])
     """
 
     def __init__(
@@ -78,8 +91,12 @@ class Russell2014(FixedPrecision, nn.Module):
         self.min_size = int(min_size)
         self.register_buffer("_dtype_probe", torch.zeros(0), persistent=False)
 
+    repr_keys = ("name", "channels", "pyramid.levels", "merge.collapse_level", "dtype")
+
     def forward(self, x: Tensor) -> SaliencyOutput:
         if not torch.jit.is_scripting():
+            if isinstance(x, (list, tuple)):
+                return run_image_list(self.forward, x)  # type: ignore[return-value]
             if not isinstance(x, torch.Tensor):
                 raise TypeError(f"x: expected a torch.Tensor (B, 3, H, W), got {type(x).__name__}")
         check_frame(x, "x")
@@ -104,3 +121,21 @@ class Russell2014(FixedPrecision, nn.Module):
             cons[name] = terms[:, i : i + 1]
         grouping = [g.to(out_dtype) for g in po.grouping]
         return SaliencyOutput(terms.sum(dim=1, keepdim=True), cons, grouping)
+
+    @torch.jit.unused
+    def output_shape(self, height: int, width: int, batch: int = 1) -> Tuple[int, int, int, int]:
+        """Shape of ``saliency`` (and of each conspicuity map) for (batch, 3, height, width) input.
+
+        Shape inference without data: no tensor is allocated.
+
+        Examples:
+            >>> Russell2014().output_shape(480, 640)
+            (1, 1, 44, 58)
+        """
+        return core_output_shape(self.core, height, width, batch)
+
+
+def core_output_shape(core: ProtoObjectCore, height: int, width: int, batch: int = 1) -> Tuple[int, int, int, int]:
+    """(batch, 1, h, w): the collapse-level size of a proto-object core's pyramid for height × width frames."""
+    h, w = pyramid_sizes(int(height), int(width), core.pyramid.levels, core.pyramid.factor)[core.merge.collapse_level - 1]
+    return (int(batch), 1, h, w)

@@ -25,6 +25,7 @@ from ..ops.conv import correlate2d
 from ..ops.kernels import DEFAULT_R0, border_ownership_kernels
 from ..ops.resize import MatlabResize
 from ..ops.spectral_bank import SpectralBank
+from ..ops.tracing import portable_ops
 
 __all__ = ["BorderOwnership", "SideTable"]
 
@@ -68,6 +69,15 @@ class BorderOwnership(nn.Module):
         - light, dark: lists over levels of (B, S, H_l, W_l)
         - edge_k: (B, S, n_orient, H_k, W_k)
         - Output: B⁺, B⁻ of level k, each (B, S, n_orient, H_k, W_k)
+
+    Examples:
+        >>> import torch
+        >>> bo = BorderOwnership()
+        >>> light = [torch.rand(1, 1, 32, 32), torch.rand(1, 1, 23, 23)]
+        >>> dark = [torch.rand(1, 1, 32, 32), torch.rand(1, 1, 23, 23)]
+        >>> bp, bm = bo(bo.side_table(light, dark), 0, torch.rand(1, 1, 4, 32, 32))
+        >>> bp.shape, bm.shape
+        (torch.Size([1, 1, 4, 32, 32]), torch.Size([1, 1, 4, 32, 32]))
     """
 
     __annotations__ = {"_cache": Dict[str, Tensor]}
@@ -148,7 +158,7 @@ class BorderOwnership(nn.Module):
         return y.reshape(b, s, self.weight.shape[0], h, w)
 
     def _use_fft(self, h: int, w: int) -> bool:
-        if self.fft == "never":
+        if self.fft == "never" or portable_ops():  # ONNX has no complex FFT: the direct correlation
             return False
         return self.fft == "always" or min(h, w) >= self.fft_min_side
 

@@ -15,6 +15,7 @@ from torch import Tensor, nn
 
 from ..precision import register_fixed
 from ..ops.kernels import gabor_kernel, pad_kernels
+from ..ops.tracing import hypot
 
 __all__ = ["EdgeEnergy"]
 
@@ -33,6 +34,11 @@ class EdgeEnergy(nn.Module):
     Shape:
         - Input: (B, U, 2·n_orient, H, W) even then odd correlations of U maps.
         - Output: (B, U, n_orient, H, W)
+
+    Examples:
+        >>> import torch
+        >>> EdgeEnergy()(torch.rand(1, 1, 8, 16, 16)).shape
+        torch.Size([1, 1, 4, 16, 16])
     """
 
     def __init__(
@@ -65,4 +71,4 @@ class EdgeEnergy(nn.Module):
 
     def forward(self, r: Tensor) -> Tensor:
         n = self.n_orient
-        return torch.hypot(r[:, :, :n], r[:, :, n : 2 * n])
+        return hypot(r[:, :, :n], r[:, :, n : 2 * n])

@@ -11,6 +11,7 @@ import torch
 from torch import Tensor, nn
 
 from ..ops.normalization import lin_rescale
+from ..ops.tracing import is_tracing
 
 __all__ = ["normalize_frame", "intensity", "color_opponency", "FeatureExtractor", "check_frame"]
 
@@ -25,7 +26,7 @@ def check_frame(x: Tensor, name: str = "x") -> None:
         raise ValueError(f"{name}: expected a non-empty tensor, got shape {list(x.shape)}")
     if not (x.is_floating_point() or x.dtype == torch.uint8):
         raise TypeError(f"{name}: expected a float or uint8 tensor, got dtype {x.dtype}")
-    if x.is_floating_point() and not bool(torch.isfinite(x).all()):
+    if x.is_floating_point() and not is_tracing() and not bool(torch.isfinite(x).all()):
         raise ValueError(f"{name}: expected finite values, got NaN or inf")
 
 
@@ -78,6 +79,12 @@ class FeatureExtractor(nn.Module):
     Shape:
         - Input: (B, 3, H, W) float (any range) or uint8.
         - Output: (I (B, 1, H, W), C (B, 4, H, W)) in the given dtype.
+
+    Examples:
+        >>> import torch
+        >>> inten, color = FeatureExtractor()(torch.rand(1, 3, 16, 16), torch.float32)
+        >>> inten.shape, color.shape
+        (torch.Size([1, 1, 16, 16]), torch.Size([1, 4, 16, 16]))
     """
 
     def __init__(self, lum_mask_frac: float = 0.1) -> None:

@@ -25,6 +25,7 @@ from ..ops.conv import correlate2d
 from ..ops.kernels import DEFAULT_R0, border_ownership_kernels
 from ..ops.spectral import SpectralCorrelator
 from ..ops.spectral_bank import SPECTRAL_BUFFER_BYTES
+from ..ops.tracing import portable_ops
 
 __all__ = ["Grouping"]
 
@@ -43,6 +44,12 @@ class Grouping(nn.Module):
     Shape:
         - bp, bm: (B, S, n_orient, H, W)
         - Output: (B, S, H, W), non-negative.
+
+    Examples:
+        >>> import torch
+        >>> g = Grouping()(torch.rand(1, 2, 4, 32, 32), torch.rand(1, 2, 4, 32, 32))
+        >>> g.shape, bool((g >= 0).all())
+        (torch.Size([1, 2, 32, 32]), True)
     """
 
     def __init__(
@@ -73,6 +80,8 @@ class Grouping(nn.Module):
 
     def _use_fft(self, x: Tensor, h: int, w: int) -> bool:
         if self.fft == "never" or h < 4 * self.pad or w < 4 * self.pad:
+            return False
+        if portable_ops():  # ONNX has no complex FFT: the direct correlation (same values to rounding)
             return False
         if self.fft == "always":
             return True
