@@ -15,7 +15,6 @@ import torch
 
 import avsm_torch
 from avsm_torch.models import AVSMNet
-from avsm_torch.models.config import AVSM_ARGS, arguments
 
 torch.set_num_threads(2)
 
@@ -30,8 +29,7 @@ class Zoo:
         self.name = name
         model = avsm_torch.create_model(name)  # float32
         if isinstance(model, AVSMNet):  # TorchScript registers audio at a frame size fixed when built
-            cfg = avsm_torch.get_config(name)
-            model = AVSMNet(**arguments(cfg, AVSM_ARGS), frame_size=(H, W)).to(torch.float32).eval()
+            model = avsm_torch.create_model(name, frame_size=(H, W))
         self.model = model
         self.scripted = torch.jit.script(model)
         self._runs: dict = {}
