@@ -11,6 +11,8 @@ from typing import Dict, List
 import torch
 from torch import Tensor
 
+from ..ops.tracing import is_tracing
+
 __all__ = ["checks_enabled", "MAP_LIMIT", "INPUTS_OF", "check_span", "check_magnitude", "check_finite_maps"]
 
 #: Largest magnitude accepted in a ready motion or audio map and in a flow (the core's energies
@@ -26,19 +28,13 @@ INPUTS_OF: Dict[str, str] = {
 }
 
 
-@torch.jit.unused
-def _tracing_or_compiling() -> bool:
-    if torch.jit.is_tracing() or torch.onnx.is_in_onnx_export():
-        return True
-    compiler = getattr(torch, "compiler", None)
-    return bool(compiler is not None and hasattr(compiler, "is_compiling") and compiler.is_compiling())
-
-
 def checks_enabled() -> bool:
-    """True in eager mode; False under TorchScript, tracing, ``torch.export`` and ``torch.compile``."""
+    """True in eager mode; False under TorchScript and whenever a graph is captured
+    (:func:`~avsm_torch.ops.tracing.is_tracing`: ``jit.trace``, ``torch.export``, ONNX,
+    ``torch.compile``)."""
     if torch.jit.is_scripting():
         return False
-    return not _tracing_or_compiling()
+    return not is_tracing()
 
 
 @torch.jit.unused
