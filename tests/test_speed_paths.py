@@ -63,11 +63,76 @@ def test_compile_falls_back_to_eager_with_one_warning_without_a_compiler(monkeyp
         assert torch.equal(m(x).saliency, avsm_torch.create_model("russell2014")(x).saliency)
 
 
-def test_compile_wraps_the_core_where_a_compiler_exists(monkeypatch):
+def test_compile_switches_the_core_to_its_compiled_chains_where_a_compiler_exists(monkeypatch):
     monkeypatch.setattr(compile_mod, "cpp_compiler", lambda: "/usr/bin/c++")
     m = avsm_torch.create_model("avsm1", compile=True)
-    assert isinstance(m.core, torch._dynamo.eval_frame.OptimizedModule)
-    assert avsm_torch.create_model("avsm1").core.__class__.__name__ == "ProtoObjectCore"
+    assert m.core.fused is True
+    assert avsm_torch.create_model("avsm1").core.fused is False
+
+
+@pytest.mark.parametrize("dtype", ["float64", "float32"])
+@pytest.mark.parametrize("band_bytes", [64 * 2**20, 1])
+def test_fused_level_path_gives_the_eager_maps(monkeypatch, dtype, band_bytes):
+    """The compiled path's level step (pixel-major cross-scale sums, BO + winner-take-all + padding
+    values in one chain, grouping planes built whole), run here with the uncompiled functions,
+    in one block and in blocks of 8 rows: the eager path's maps, bit for bit."""
+    from avsm_torch.proto import pixelwise
+
+    monkeypatch.setattr(pixelwise, "compiled", lambda: {"bo_winners": pixelwise.bo_winners, "grouping_planes": pixelwise.grouping_planes})
+    m = avsm_torch.create_model("avsm1", dtype=dtype)
+    x = torch.rand(1, 3, 72, 100, generator=torch.Generator().manual_seed(7), dtype=getattr(torch, dtype))
+    kw = {"next_frame": torch.roll(x, 2, -1)}
+    with torch.no_grad():
+        want = m(x, **kw)
+        m.core.fused = True
+        m.core.fused_band_bytes = band_bytes
+        got = m(x, **kw)
+    assert torch.equal(got.saliency, want.saliency)
+    for a, b in zip(got.grouping, want.grouping):
+        assert torch.equal(a, b)
+
+
+@pytest.mark.skipif(compile_mod.cpp_compiler() is None, reason="torch.compile on the CPU needs a C++ compiler")
+def test_compiled_model_equals_eager():
+    """``compile=True`` (inductor, symbolic shapes): the eager maps, at two frame sizes."""
+    eager = avsm_torch.create_model("russell2014")
+    comp = avsm_torch.create_model("russell2014", compile=True)
+    assert comp.core.fused
+    for h, w in [(64, 96), (56, 120)]:
+        x = torch.rand(1, 3, h, w, generator=torch.Generator().manual_seed(h))
+        with torch.no_grad():
+            want = eager(x).saliency
+            got = comp(x).saliency
+        assert torch.allclose(got, want, rtol=0, atol=1e-6 * float(want.abs().max()))
+
+
+def test_split_inverse_transform_equals_irfft2():
+    from avsm_torch.ops.spectral import irfft2
+
+    g = torch.Generator().manual_seed(8)
+    for dt in (torch.complex64, torch.complex128):
+        spec = torch.randn(3, 2, 30, 21, generator=g, dtype=dt)
+        for fw in (40, 41):
+            want = torch.fft.irfft2(spec, s=[30, fw])
+            got = irfft2(spec, 30, fw)
+            tol = (1e-6 if dt == torch.complex64 else 1e-14) * float(want.abs().max())
+            assert got.shape == want.shape and torch.allclose(got, want, rtol=0, atol=tol)
+
+
+def test_spectral_bank_writes_into_a_strided_out():
+    """The BO side table receives the bank's output transposed (a row per pixel): the same values."""
+    from avsm_torch.ops.spectral_bank import SpectralBank
+
+    g = torch.Generator().manual_seed(9)
+    bank = SpectralBank(torch.randn(2, 4, 13, 13, generator=g, dtype=torch.float64))
+    x = torch.rand(3, 2, 50, 60, generator=g, dtype=torch.float64)
+    want = bank(x, "same")
+    table = torch.full((50 * 60, 3 * 2 * 4), float("nan"), dtype=torch.float64)
+    out = table.t().view(3, 2, 4, 50, 60)
+    assert bank(x, "same", out) is out
+    assert torch.equal(out, want) and not torch.isnan(table).any()
+    with pytest.raises(ValueError, match="out: expected shape"):
+        bank(x, "same", torch.empty(3, 2, 4, 50, 61, dtype=torch.float64))
 
 
 @pytest.mark.parametrize("name", ["russell2014", "avsm1"])

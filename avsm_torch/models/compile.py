@@ -1,12 +1,15 @@
-"""Optional ``torch.compile`` of a zoo model's heavy part, with a clear eager fall-back.
+"""Optional ``torch.compile`` of a zoo model's pixel-local chains, with a clear eager fall-back.
 
-The proto-object core (pyramid → CS → edges → border ownership → grouping → merge) is a long
-chain of memory-bound elementwise passes between the correlations; inductor fuses them. Input
-checks and the small per-frame parts (features, motion, audio, fusion) stay eager, so the checks'
-data-dependent branches never enter the compiled graph. Compilation is per frame size
-(``dynamic=False``): a video compiles once, on its first frame; each further frame size compiles
-once more, and past torch's cache limit (``torch._dynamo.config.cache_size_limit``, 8 by default)
-new sizes run eagerly.
+Between its correlations the proto-object core runs long chains of memory-bound elementwise
+passes: the border-ownership responses, the winner-take-all over orientations and the grouping
+cells' input planes (:mod:`~avsm_torch.proto.pixelwise`). ``compile=True`` runs those chains
+through inductor, each as one loop over the pixels; the correlations (FFTs, oneDNN), the
+cross-scale sums and the small per-frame parts stay eager, so the checks' data-dependent
+branches never enter a graph. The chains are compiled with symbolic shapes: one compilation
+(about 20-40 s on 2 cores, once per process; inductor's on-disk cache makes later processes
+faster) serves every pyramid level and every frame size, so a video never recompiles per frame.
+Compiling the whole core instead unrolls its loops over levels and row blocks into one graph per
+frame size, which took over 15 minutes at 128×256 on 2 cores.
 """
 from __future__ import annotations
 
@@ -32,15 +35,16 @@ def cpp_compiler() -> Optional[str]:
 
 
 def compile_model(model: nn.Module, **options) -> nn.Module:
-    """Compile ``model.core`` (or the whole model when it has no core) with ``torch.compile``.
+    """Switch the model's proto-object cores to their compiled pixel-local chains; a model
+    without a core (``itti1998``) has its forward compiled with ``torch.compile(**options)``.
 
     Args:
         model: a zoo model.
-        **options: passed to ``torch.compile`` (default ``dynamic=False``).
+        **options: passed to ``torch.compile`` for a model without a core (default ``dynamic=False``).
 
     Returns:
-        The same model, its core compiled; unchanged, with one warning, when compilation is not
-        possible here (no C++ compiler on the CPU, or ``torch.compile`` unavailable).
+        The same model, compiled; unchanged, with one warning, when compilation is not possible
+        here (no C++ compiler on the CPU, or ``torch.compile`` unavailable).
     """
     device = next((b.device for b in model.buffers()), torch.device("cpu"))
     if not hasattr(torch, "compile"):
@@ -53,10 +57,12 @@ def compile_model(model: nn.Module, **options) -> nn.Module:
             stacklevel=3,
         )
         return model
+    cores = [m for m in model.modules() if hasattr(m, "fused") and hasattr(m, "_level_fused")]
+    if cores:
+        for core in cores:
+            core.fused = True
+        return model
     opts = {"dynamic": False}
     opts.update(options)
-    if hasattr(model, "core"):
-        model.core = torch.compile(model.core, **opts)
-    else:
-        model.forward = torch.compile(model.forward, **opts)
+    model.forward = torch.compile(model.forward, **opts)
     return model

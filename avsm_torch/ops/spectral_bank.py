@@ -16,13 +16,13 @@ planes, of kernels) whose spectra stay under ``max_buffer_bytes``, so memory is 
 """
 from __future__ import annotations
 
-from typing import Dict
+from typing import Dict, Optional
 
 import torch
 from torch import Tensor, nn
 
 from ..precision import register_fixed
-from .spectral import keep_spectrum, smooth_size
+from .spectral import irfft2, keep_spectrum, smooth_size
 
 __all__ = ["SpectralBank", "SPECTRAL_BUFFER_BYTES"]
 
@@ -85,7 +85,9 @@ class SpectralBank(nn.Module):
                     spec[c, m] = torch.conj(torch.fft.rfft2(plane))
         return keep_spectrum(self._cache, key, spec)
 
-    def forward(self, x: Tensor, mode: str = "same") -> Tensor:
+    def forward(self, x: Tensor, mode: str = "same", out: Optional[Tensor] = None) -> Tensor:
+        """Correlations of ``x``; written into ``out`` (N, C, M, H', W', any strides) when given,
+        so that a caller's layout (e.g. a pixel-major table) costs no second copy."""
         if x.dim() != 4 or x.shape[1] != self.n_in:
             raise ValueError(f"x: expected (N, {self.n_in}, H, W), got shape {list(x.shape)}")
         n, h, w = x.shape[0], x.shape[2], x.shape[3]
@@ -100,7 +102,10 @@ class SpectralBank(nn.Module):
         else:
             raise ValueError("mode: expected 'same' or 'valid', got '" + mode + "'")
         spec = self._spectrum(fh, fw, mode == "same", x)
-        out = torch.empty(n, self.n_in, self.n_out, ho, wo, dtype=x.dtype, device=x.device)
+        if out is None:
+            out = torch.empty(n, self.n_in, self.n_out, ho, wo, dtype=x.dtype, device=x.device)
+        elif list(out.shape) != [n, self.n_in, self.n_out, ho, wo]:
+            raise ValueError(f"out: expected shape {[n, self.n_in, self.n_out, ho, wo]}, got {list(out.shape)}")
         # bytes of one input plane's products and inverse transforms for one kernel
         per_kernel = fh * (fw // 2 + 1) * 2 * x.element_size() * 2
         per_item = self.n_in * self.n_out * per_kernel
@@ -113,6 +118,6 @@ class SpectralBank(nn.Module):
         for i in range(0, n, items):
             xs = torch.fft.rfft2(x[i : i + items], s=[fh, fw]).unsqueeze(2)  # (n_i, C, 1, fh, fw')
             for j in range(0, self.n_out, kernels):
-                y = torch.fft.irfft2(xs * spec[:, j : j + kernels], s=[fh, fw])
+                y = irfft2(xs * spec[:, j : j + kernels], fh, fw)
                 out[i : i + items, :, j : j + kernels] = y[..., :ho, :wo]
         return out

@@ -14,7 +14,7 @@ so (½A)⋆X + (½B)⋆Y gives the same bits as ½(A⋆X + B⋆Y) and saves two 
 from __future__ import annotations
 
 import math
-from typing import Dict, List, NamedTuple, Sequence, Tuple
+from typing import Dict, List, NamedTuple, Optional, Sequence, Tuple
 
 import torch
 import torch.nn.functional as F
@@ -135,11 +135,12 @@ class BorderOwnership(nn.Module):
         self.resize = MatlabResize()
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})
 
-    def side_activity(self, light: Tensor, dark: Tensor, scale: float = 1.0) -> Tensor:
+    def side_activity(self, light: Tensor, dark: Tensor, scale: float = 1.0, out: Optional[Tensor] = None) -> Tensor:
         """Side products of one level times ``scale``, (B, S, P, H, W): P = 2·n_orient (fast)
         or 4·n_orient. A power-of-two scale (the cross-scale weights base^(l-1) with the
         default base ½) is applied to the two input planes instead of the P outputs: scaling
-        by 2^k is exact, so the bits are those of scaling the outputs."""
+        by 2^k is exact, so the bits are those of scaling the outputs. ``out`` (B, S, P, H, W,
+        any strides) receives the result when given."""
         b, s, h, w = light.shape[0], light.shape[1], light.shape[2], light.shape[3]
         if self.fast:
             x = torch.stack([light - dark, light + dark], 2)
@@ -149,13 +150,22 @@ class BorderOwnership(nn.Module):
         on_input = scale != 1.0 and self.base_is_pow2 and scale == self.base ** round(math.log(scale) / math.log(self.base))
         if on_input:
             x = x * scale
+        p = self.weight.shape[0]
+        if out is not None and self._use_fft(h, w) and (scale == 1.0 or on_input):
+            # the bank writes its crops straight into the caller's layout
+            self.spectral(x, "same", out.view(b * s, 2, p // 2, h, w))
+            return out
         if self._use_fft(h, w):
             y = self.spectral(x, "same")
         else:
             y = correlate2d(x, self.weight, padding=self.pad)
         if scale != 1.0 and not on_input:
             y = y * scale
-        return y.reshape(b, s, self.weight.shape[0], h, w)
+        y = y.reshape(b, s, p, h, w)
+        if out is not None:
+            out.copy_(y)
+            return out
+        return y
 
     def _use_fft(self, h: int, w: int) -> bool:
         if self.fft == "never" or portable_ops():  # ONNX has no complex FFT: the direct correlation
@@ -197,17 +207,25 @@ class BorderOwnership(nn.Module):
         table = torch.empty(rows, planes, dtype=light[0].dtype, device=light[0].device)
         offset = 0
         for l in range(levels):
-            with torch.autograd.profiler.record_function("avsm.bo.side_activity"):
-                v = self.side_activity(light[l], dark[l], self.base**l)
             n_px = sizes[l][0] * sizes[l][1]
-            # written already weighted by base^(l-1) (autograd-safe: CopySlices)
-            table[offset : offset + n_px].copy_(v.reshape(planes, n_px).t())
+            # written already weighted by base^(l-1), transposed into the table's pixel rows
+            # (autograd-safe: CopySlices)
+            dst = table[offset : offset + n_px].t().view(lead[0], lead[1], self.weight.shape[0], sizes[l][0], sizes[l][1])
+            with torch.autograd.profiler.record_function("avsm.bo.side_activity"):
+                self.side_activity(light[l], dark[l], self.base**l, dst)
             offset += n_px
         return SideTable(table, sizes, lead + [int(self.weight.shape[0])])
 
     def cross_scale(self, side: SideTable, k: int, r0: int = 0, r1: int = -1) -> Tensor:
         """Ṽ^k = Σ_{l>=k} base^(l-1) · Z_nn(V^l; size_k) on rows [r0, r1) of level k (all rows by
-        default): (B, S, P, r1 − r0, W_k).
+        default): (B, S, P, r1 − r0, W_k)."""
+        hk, wk = side.sizes[k][0], side.sizes[k][1]
+        if r1 < 0:
+            r1 = hk
+        return self.cross_scale_pixels(side, k, r0, r1).t().reshape(side.lead + [r1 - r0, wk])
+
+    def cross_scale_pixels(self, side: SideTable, k: int, r0: int = 0, r1: int = -1) -> Tensor:
+        """:meth:`cross_scale` pixel-major, as the sums produce it: ((r1 − r0)·W_k, B·S·P).
 
         Each target pixel is the sum (a bag) of the weighted table rows its nearest neighbours
         occupy on the levels l >= k: one ``embedding_bag`` per block of target rows, in level order.
@@ -218,13 +236,11 @@ class BorderOwnership(nn.Module):
         hk, wk = sizes[k][0], sizes[k][1]
         if r1 < 0:
             r1 = hk
-        shape = side.lead + [r1 - r0, wk]
         if k == levels - 1:
             start = table.shape[0] - hk * wk
-            return table[start + r0 * wk : start + r1 * wk].t().reshape(shape)
+            return table[start + r0 * wk : start + r1 * wk]
         idx = self._bag_index(sizes, k, table.device)[r0 * wk : r1 * wk]
-        acc = F.embedding_bag(idx, table, mode="sum")
-        return acc.t().reshape(shape)
+        return F.embedding_bag(idx, table, mode="sum")
 
     def responses(self, acc: Tensor, edge: Tensor) -> Tuple[Tensor, Tensor]:
         """B⁺ and B⁻ of one level from accumulated side products and edge energy C."""

@@ -11,7 +11,8 @@ from typing import List, NamedTuple, Sequence, Tuple
 import torch
 from torch import Tensor, nn
 
-from .border_ownership import BorderOwnership
+from . import pixelwise
+from .border_ownership import BorderOwnership, SideTable
 from .centre_surround import CentreSurround
 from .edges import EdgeEnergy
 from ..ops.kernels import dog_kernel, zero_crossing_radius
@@ -20,6 +21,7 @@ from .level_bank import LevelFilterBank
 from .merge import AcrossScaleMerge
 from ..ops.normalization import cs_normalize, itti_normalize
 from .pyramid import HALF_OCTAVE, ImagePyramid
+from ..ops.tracing import is_tracing
 
 #: Working-set bound of one border-ownership + grouping pass over a group of sub-channels (bytes).
 CHUNK_BYTES = 3 * 2**30
@@ -28,6 +30,9 @@ CHUNK_BYTES = 3 * 2**30
 WORKING_FLOATS = 60
 #: Side products of one block of rows in the pixel-local BO / winner-take-all pass (bytes).
 BAND_BYTES = 2**20
+#: The same bound for the compiled pass (:mod:`~avsm_torch.proto.pixelwise`), which makes no
+#: temporaries: whole levels of ordinary frames in one block.
+FUSED_BAND_BYTES = 64 * 2**20
 
 __all__ = ["CHANNELS", "STATIC_CHANNELS", "SubChannelLayout", "ProtoObjectCore", "ProtoObjectMaps", "MAP_SLOTS", "layout_for"]
 
@@ -188,6 +193,9 @@ class ProtoObjectCore(nn.Module):
         self.chunk_bytes = CHUNK_BYTES
         self.working_floats = WORKING_FLOATS
         self.band_bytes = BAND_BYTES
+        self.fused_band_bytes = FUSED_BAND_BYTES
+        #: run the pixel-local chains through their compiled forms (set by ``compile=True``)
+        self.fused = False
 
     def subchannels_per_pass(self, level1: Tensor) -> int:
         """How many sub-channels one pass of border ownership and grouping takes, so that its
@@ -202,6 +210,48 @@ class ProtoObjectCore(nn.Module):
         products (2·n_orient planes per sub-channel) stay within ``band_bytes``."""
         per_row = edge.shape[0] * n_sub * 2 * edge.shape[2] * edge.shape[-1] * edge.element_size()
         return max(8, int(self.band_bytes // max(per_row, 1)))
+
+    @torch.jit.unused
+    def _fused_here(self) -> bool:
+        """The compiled chains run in eager calls of a ``compile=True`` model (default w_opp),
+        never inside a captured graph (export, ONNX)."""
+        return self.fused and self.bo.fast and not is_tracing()
+
+    @torch.jit.unused
+    def _level_fused(self, table: Tensor, sizes: List[List[int]], lead_: List[int], k: int, edge: Tensor, source: Tensor) -> Tensor:
+        """Grouping G of level k, (B, S, H_k, W_k), through the compiled pixel-local chains
+        (:mod:`~avsm_torch.proto.pixelwise`) from the fields of the side table: the same
+        values as the eager blocks."""
+        side = SideTable(table, sizes, lead_)
+        fns = pixelwise.compiled()
+        b, s = side.lead[0], side.lead[1]
+        n = self.bo.n_orient
+        h_k, w_k = edge.shape[-2], edge.shape[-1]
+        per_row = b * s * 2 * n * w_k * edge.element_size()
+        rows = max(8, int(self.fused_band_bytes // max(per_row, 1)))
+        lead = [b, s, 1, h_k, w_k]
+        if rows >= h_k:
+            with torch.autograd.profiler.record_function("avsm.border_ownership"):
+                acc = self.bo.cross_scale_pixels(side, k)
+                idx, dw, bpw, bmw, c = fns["bo_winners"](acc, edge, source, [b, s], n, self.bo.alpha)
+        else:
+            idx = torch.empty(lead, dtype=torch.long, device=edge.device)
+            dw = torch.empty(lead, dtype=edge.dtype, device=edge.device)
+            bpw = torch.empty_like(dw)
+            bmw = torch.empty_like(dw)
+            c = torch.zeros(b * s, 2 * n, dtype=edge.dtype, device=edge.device)
+            for r0 in range(0, h_k, rows):
+                r1 = min(h_k, r0 + rows)
+                with torch.autograd.profiler.record_function("avsm.border_ownership"):
+                    acc = self.bo.cross_scale_pixels(side, k, r0, r1)
+                    i_b, d_b, p_b, m_b, c_b = fns["bo_winners"](acc, edge[..., r0:r1, :], source, [b, s], n, self.bo.alpha)
+                idx[..., r0:r1, :] = i_b
+                dw[..., r0:r1, :] = d_b
+                bpw[..., r0:r1, :] = p_b
+                bmw[..., r0:r1, :] = m_b
+                c = torch.maximum(c, c_b)
+        with torch.autograd.profiler.record_function("avsm.grouping"):
+            return self.grouping.group_fused(idx, dw, bpw, bmw, c, fns["grouping_planes"])
 
     def forward(self, maps: Tensor) -> ProtoObjectMaps:
         # Every stage from a map F to N(G^k) is invariant to F -> F + b (zero-sum kernels,
@@ -252,6 +302,13 @@ class ProtoObjectCore(nn.Module):
             for k in range(len(edges)):
                 h_k, w_k = edges[k].shape[-2], edges[k].shape[-1]
                 rows = self.band_rows(s1 - s0, edges[k])
+                if not torch.jit.is_scripting():  # TorchScript compiles only the eager path
+                    if self._fused_here():
+                        g = self._level_fused(side.table, side.sizes, side.lead, k, edges[k], source)
+                        with torch.autograd.profiler.record_function("avsm.normalization"):
+                            g = itti_normalize(g, self.norm_m)
+                            per_level[k] = per_level[k].index_add(1, channel, g)
+                        continue
                 if rows >= h_k:
                     with torch.autograd.profiler.record_function("avsm.border_ownership"):
                         bp, bm = self.bo(side, k, edges[k].index_select(1, source))

@@ -14,7 +14,7 @@ padding enters, is computed exactly per term, with its own rectification.
 from __future__ import annotations
 
 import math
-from typing import List, Sequence, Tuple
+from typing import Callable, List, Sequence, Tuple
 
 import torch
 import torch.nn.functional as F
@@ -120,8 +120,6 @@ class Grouping(nn.Module):
     def _fast(self, idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor, c: Tensor) -> Tensor:
         b, s, h, w = dw.shape[0], dw.shape[1], dw.shape[3], dw.shape[4]
         n = self.n_orient
-        p = self.pad
-        q = 2 * p
         # Interior planes: δ on the winner's G⁺ plane where δ > 0, −δ on its G⁻ plane where δ < 0,
         # written straight into the zero-padded transform buffer (no padded copy).
         fh, fw = self.spectral.same_size(h, w)
@@ -129,7 +127,7 @@ class Grouping(nn.Module):
         where = torch.cat([idx, idx + n], 2).reshape(b * s, 2, h, w)
         # in chunks of sub-channels whose transforms stay small: batched FFTs of many large
         # planes run at half the per-plane speed of a few (cache), and the zero fill stays warm
-        step = max(1, min(b * s, self.spectral_buffer_bytes // max(2 * n * fh * fw * dw.element_size() * 2, 1)))
+        step = self._chunk(b * s, fh, fw, dw)
         parts: List[Tensor] = []
         for i in range(0, b * s, step):
             j = min(b * s, i + step)
@@ -142,6 +140,19 @@ class Grouping(nn.Module):
             parts.append(self.spectral.same_embedded(buf, h, w))
         g = torch.relu(parts[0] if len(parts) == 1 else torch.cat(parts, 0))
         del src, where, parts
+        return self._with_border(g, idx, dw, bpw, bmw, c)
+
+    def _chunk(self, items: int, fh: int, fw: int, like: Tensor) -> int:
+        """Sub-channels per chunk of the interior transforms (their spectra within the buffer bound)."""
+        per_item = 2 * self.n_orient * fh * fw * like.element_size() * 2
+        return max(1, min(items, self.spectral_buffer_bytes // max(per_item, 1)))
+
+    def _with_border(self, g: Tensor, idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor, c: Tensor) -> Tensor:
+        """The interior result ``g`` (B·S, h, w) with its band of width R along the border
+        replaced by the exact, per-term rectified values."""
+        h, w = dw.shape[3], dw.shape[4]
+        p = self.pad
+        q = 2 * p
         top = self._terms(idx[..., :q, :], dw[..., :q, :], bpw[..., :q, :], bmw[..., :q, :], c, [p, p, p, 0])
         bottom = self._terms(idx[..., h - q :, :], dw[..., h - q :, :], bpw[..., h - q :, :], bmw[..., h - q :, :], c, [p, p, 0, p])
         left = self._terms(idx[..., :q], dw[..., :q], bpw[..., :q], bmw[..., :q], c, [p, 0, p, p])
@@ -193,6 +204,30 @@ class Grouping(nn.Module):
             p = self.pad
             g = self._terms(idx, dw, bpw, bmw, c, [p, p, p, p])
         return g.reshape(b, s, h, w)
+
+    @torch.jit.unused
+    def group_fused(self, idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor, c: Tensor, planes_fn: Callable) -> Tensor:
+        """:meth:`group` with the padding values ``c`` (B·S, 2n) given and the interior planes
+        built by ``planes_fn`` (:func:`~avsm_torch.proto.pixelwise.grouping_planes`, compiled):
+        the same values, for the compiled path of the core."""
+        b, s, h, w = dw.shape[0], dw.shape[1], dw.shape[3], dw.shape[4]
+        n = self.n_orient
+        c = (self.w_b * c).reshape(b * s, 2 * n, 1, 1)
+        if not self._use_fft(dw, h, w):
+            p = self.pad
+            return self._terms(idx, dw, bpw, bmw, c, [p, p, p, p]).reshape(b, s, h, w)
+        fh, fw = self.spectral.same_size(h, w)
+        step = self._chunk(b * s, fh, fw, dw)
+        flat_idx = idx.reshape(1, b * s, 1, h, w)
+        flat_dw = dw.reshape(1, b * s, 1, h, w)
+        parts: List[Tensor] = []
+        for i in range(0, b * s, step):
+            j = min(b * s, i + step)
+            buf = planes_fn(flat_idx[:, i:j], flat_dw[:, i:j], n, fh, fw)
+            parts.append(self.spectral.same_embedded(buf, h, w))
+        g = torch.relu(parts[0] if len(parts) == 1 else torch.cat(parts, 0))
+        del parts
+        return self._with_border(g, idx, dw, bpw, bmw, c).reshape(b, s, h, w)
 
     def forward(self, bp: Tensor, bm: Tensor) -> Tensor:
         idx, dw, bpw, bmw = self.winners(bp, bm)
