@@ -12,7 +12,7 @@ peak memory is that size's own. ``--baseline REV`` runs the same measurement on 
 revision (checked out into a temporary worktree) in the same run, up to ``--baseline-max-mp``
 megapixels (the code before the speed work takes minutes per frame beyond ~1 MP), and prints the
 ratio. The per-stage shares come from the ``avsm.*`` profiler labels the modules carry.
-``--compile`` adds the ``torch.compile`` path: compile time (first call) and steady state.
+The ``torch.compile`` path (``--no-compile`` leaves it out) gets two columns: its first call (compile time included) and its steady state.
 avsm1 runs on a frame, the next frame (the panorama turned by 3 pixels) and 64-microphone audio.
 """
 from __future__ import annotations
@@ -249,7 +249,8 @@ def run(threads: int = 2, argv: Optional[List[str]] = None) -> None:
     ap.add_argument("--threads", type=int, default=threads)
     ap.add_argument("--baseline", default=BASELINE, help=f"git revision to compare with (default {BASELINE}; '' for none)")
     ap.add_argument("--baseline-max-mp", type=float, default=0.35, help="largest size (MP) the baseline runs at (default 0.35)")
-    ap.add_argument("--compile", action="store_true", help="also time create_model(..., compile=True)")
+    ap.add_argument("--compile", action=argparse.BooleanOptionalAction, default=True,
+                    help="also time create_model(..., compile=True): compile time (first call) and steady state (default on)")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds allowed per size and code version")
     a = ap.parse_args(argv if argv is not None else [])
     report([m for m in a.models.split(",") if m], _sizes(a.sizes), a.dtype, a.threads, a.baseline or None,

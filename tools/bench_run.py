@@ -59,8 +59,30 @@ def run(threads: int = 2, with_baseline: bool = True) -> None:
         f"{k} {100 * v / total:.1f} %" for k, v in stages.items()))
     print(f"  one-off: build model {tm['build_model']:.2f} s, open inputs {tm['open_inputs']:.2f} s, "
           f"timeline+summary+commit {tm['finish']:.2f} s; (scene synthesis {t_gen:.1f} s, not part of avsm run)")
+    _compiled_line(threads)
     if with_baseline:
         baseline(threads=threads)
+
+
+def _compiled_line(threads: int) -> None:
+    """``avsm run --compile`` on the same scene, twice in this process: the first run pays the
+    compilation of the pixel-local chains, the second shows the steady state a long video gets."""
+    from avsm_torch.models.compile import cpp_compiler
+    from avsm_torch.pipeline import run_video
+    from avsm_torch.synthetic.av_scene import make_av_demo
+
+    if cpp_compiler() is None:
+        print("  --compile: skipped (no C++ compiler)")
+        return
+    with tempfile.TemporaryDirectory(prefix="bench_run_c_") as tmp:
+        demo = make_av_demo(Path(tmp) / "input", *SIZE, seconds=SECONDS)
+        figures = []
+        for i in range(2):
+            s = run_video(demo.video, Path(tmp) / f"out{i}", audio=demo.mics, audio_format="mics", array=str(demo.layout),
+                          model="avsm1", save_maps=True, proposals=True, compile=True, progress=False, say=lambda m: None)
+            figures.append((s["frames"] / s["timings_s"]["loop"], s["timings_s"]["model"] / s["frames"]))
+    print(f"  --compile: {figures[0][0]:.3f} frames/s with the compilation in the first frame; "
+          f"{figures[1][0]:.3f} frames/s once compiled (model {1000 * figures[1][1]:.0f} ms/frame)")
 
 
 def _model_stages(demo) -> dict:

@@ -69,8 +69,8 @@ def add_model_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--compile",
         action="store_true",
-        help="run the model's core through torch.compile (needs a C++ compiler; the first call compiles, "
-        "which takes minutes; falls back to eager with a warning)",
+        help="run the core's pixel-local chains through torch.compile (needs a C++ compiler; the first call "
+        "compiles them, 15-45 s once per process, for every frame size; same maps; falls back to eager with a warning)",
     )
 
 

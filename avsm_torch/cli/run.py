@@ -142,8 +142,9 @@ def add_parser(subparsers: "argparse._SubParsersAction") -> argparse.ArgumentPar
     p.add_argument("--save-maps", action="store_true", help="write one NAME.npy (T, h, w) float32 per map of --maps")
     p.add_argument("--proposals", action="store_true", help="write proposals.jsonl: proto-object boxes per frame")
     p.add_argument("--compile", action="store_true",
-                   help="run the model's core through torch.compile (needs a C++ compiler; compiles once on the first "
-                        "frame, which pays off on long videos; falls back to eager with a warning)")
+                   help="run the core's pixel-local chains through torch.compile (needs a C++ compiler; compiles once "
+                        "on the first frame, 15-45 s, then about 20-40 %% less model time per frame: it pays off after "
+                        "roughly a hundred frames; same maps; falls back to eager with a warning)")
     p.set_defaults(func=run)
     return p
 
