@@ -2,7 +2,8 @@
 
 Reads every case of the shared visual manifest; skips cleanly when the shared folder is absent.
 float64: Pearson CC >= 0.9999 and max |difference| <= 1e-6 × peak for the final map and for each
-channel term; float32: CC >= 0.999. Per-case figures are printed (run with -s).
+channel term; float32: CC >= 0.9999 and max |difference| <= 1e-3 × peak. Per-case figures are
+printed (run with -s).
 """
 from __future__ import annotations
 
@@ -101,7 +102,8 @@ def test_float32_matches_reference(case):
         cc, rel = _figures(ref, ours[name])
         line.append(f"{name} cc={cc:.6f} rel={rel:.1e}")
         if ref.std() > 0:
-            assert cc >= 0.999, f"{case}/{name}: CC {cc}"
+            assert cc >= 0.9999, f"{case}/{name}: CC {cc}"
+            assert rel <= 1e-3, f"{case}/{name}: max rel diff {rel}"
         else:
             assert np.abs(ours[name]).max() <= 1e-6 * max(1.0, float(np.abs(refs['saliency']).max()))
     print(f"\n[fidelity f32] {case}: " + "; ".join(line))
