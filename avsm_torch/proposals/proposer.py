@@ -82,9 +82,10 @@ def connected_components(mask: Tensor, wrap: bool = False) -> Tensor:
     """8-connected component labels of a (B, h, w) boolean mask.
 
     Each component's label is 1 + the largest flat index (within its image) of its pixels; the
-    background is 0. Labels propagate by iterated 3×3 max-pooling inside the mask, with a
-    pointer jump (every cell takes the label of the cell its label names) after each step, until
-    they stop changing.
+    background is 0. The mask's row runs are the nodes of a graph whose edges join runs that touch
+    in adjacent rows (and, with ``wrap``, across the seam); the graph's components come from
+    hooking and pointer jumping (Shiloach–Vishkin): a few dozen vectorised passes over the runs,
+    whatever the components' shapes.
 
     Args:
         mask: (B, h, w) bool.
@@ -94,20 +95,78 @@ def connected_components(mask: Tensor, wrap: bool = False) -> Tensor:
         (B, h, w) int64 labels.
     """
     b, h, w = mask.shape[0], mask.shape[1], mask.shape[2]
-    # float labels: exact for up to 2^24 cells per image, max-pool works on every backend.
-    dt = torch.float32 if h * w < (1 << 24) else torch.float64
-    m = mask.unsqueeze(1).to(dt)
-    lab = (torch.arange(1, h * w + 1, device=mask.device, dtype=dt).view(1, 1, h, w) * m).contiguous()
-    while True:
-        nxt = _max3x3(_pad_hw(lab, wrap, 0.0)) * m
-        # pointer jump: a label names a cell of the same component; take that cell's label
-        flat = nxt.view(b, h * w)
-        idx = (flat.long() - 1).clamp(min=0)
-        jumped = torch.maximum(flat, flat.gather(1, idx) * (flat > 0).to(dt)).view(b, 1, h, w)
-        if bool(torch.equal(jumped, lab)):
+    dev = mask.device
+    m = mask.to(torch.bool)
+    left = torch.zeros_like(m)
+    left[:, :, 1:] = m[:, :, :-1]
+    start = m & ~left  # a run starts at every masked cell whose left neighbour (same row, no wrap) is off
+    run = torch.cumsum(start.reshape(-1).long(), dim=0) - 1  # run index of every masked cell
+    n_runs = int(start.sum())
+    lab = torch.zeros(b, h, w, dtype=torch.long, device=dev)
+    if n_runs == 0:
+        return lab
+    run = run.view(b, h, w)
+    us: List[Tensor] = []
+    vs: List[Tensor] = []
+    if h > 1:
+        top = m[:, :-1]
+        bot = m[:, 1:]
+        if wrap:
+            bl = torch.roll(bot, 1, dims=2)  # (y+1, x-1)
+            br = torch.roll(bot, -1, dims=2)  # (y+1, x+1)
+            tl = torch.roll(top, 1, dims=2)
+            tr = torch.roll(top, -1, dims=2)
+        else:
+            z = torch.zeros_like(bot[:, :, :1])
+            bl = torch.cat([z, bot[:, :, :-1]], dim=2)
+            br = torch.cat([bot[:, :, 1:], z], dim=2)
+            tl = torch.cat([z, top[:, :, :-1]], dim=2)
+            tr = torch.cat([top[:, :, 1:], z], dim=2)
+        flat_run = run.reshape(-1)
+        # a cell (y, x) of the top rows and its neighbour (y + 1, x + dx): flat index + w + dx
+        contacts = [
+            top & bot & ~(tl & bl),  # one edge per stretch of vertical contact
+            top & bl & ~bot & ~tl,  # diagonal contacts that no vertical contact joins
+            top & br & ~bot & ~tr,
+        ]
+        offsets = [0, -1, 1]
+        for j in range(3):
+            e = contacts[j]
+            dx = offsets[j]
+            i = torch.nonzero(e.reshape(b, -1))
+            cell = i[:, 0] * (h * w) + i[:, 1]
+            x = torch.remainder(i[:, 1], w)
+            nb = cell + w + dx
+            if wrap:
+                nb = nb - x - dx + torch.remainder(x + dx, w)
+            us.append(flat_run[cell])
+            vs.append(flat_run[nb])
+    if wrap and w > 1:
+        e = m[:, :, -1] & m[:, :, 0]  # runs that meet at the seam in one row
+        i = torch.nonzero(e.reshape(-1)).squeeze(1)
+        us.append(run[:, :, -1].reshape(-1)[i])
+        vs.append(run[:, :, 0].reshape(-1)[i])
+    u = torch.cat(us)
+    v = torch.cat(vs)
+    parent = torch.arange(n_runs, device=dev)
+    while u.numel() > 0:
+        pu = parent[u]
+        pv = parent[v]
+        diff = pu != pv
+        if not bool(diff.any()):
             break
-        lab = jumped
-    return lab.squeeze(1).long()
+        u, v, pu, pv = u[diff], v[diff], pu[diff], pv[diff]
+        # hook: the larger root points to the smaller one
+        parent = parent.scatter_reduce(0, torch.maximum(pu, pv), torch.minimum(pu, pv), "amin")
+        while True:
+            nxt = parent[parent]
+            if bool(torch.equal(nxt, parent)):
+                break
+            parent = nxt
+    cells = torch.nonzero(m.reshape(-1)).squeeze(1)
+    root = parent[run.reshape(-1)[cells]]
+    big = torch.zeros(n_runs, dtype=torch.long, device=dev).scatter_reduce(0, root, torch.remainder(cells, h * w), "amax", include_self=False)
+    return lab.reshape(-1).index_put((cells,), big[root] + 1).view(b, h, w)
 
 
 def basins(maps: Tensor, wrap: bool = False) -> Tensor:
