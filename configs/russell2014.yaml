@@ -65,15 +65,17 @@ threshold:
   contour_tol: 0.02          # (fixed)
 proposals:                   # ProtoObjectProposer (avsm_torch/proposals/proposer.py), chosen on the tuning seeds of tools/bench_proposals.py
   max_proposals: 100         # boxes per image after NMS
-  iou_threshold: 0.6         # NMS overlap
-  min_size: 4                # input pixels; narrower or lower boxes are dropped
-  region_cells: 60           # region level: the level whose short side is closest to this many cells
-  n_thresholds: 12           # cut levels per region map, geometric in threshold_range
-  threshold_range: [0.04, 0.8]   # of the map's maximum
-  relative_range: [0.4, 0.9]     # keep a component cut at t with peak p when t/p lies here
+  iou_threshold: 0.5         # NMS overlap
+  min_size: 6                # input pixels; narrower or lower boxes are dropped
+  levels: 4                  # candidates: components of the finest 4 grouping levels
+  fine_cells: 85             # a candidate level with a short side above this many cells is max-pooled by floor(short / 85)
+  n_thresholds: 5            # cut levels per candidate map, geometric in threshold_range
+  threshold_range: [0.06, 0.5]   # of the map's maximum
   channel_maps: true         # also cut each channel's map, not only their sum
-  basin_cuts: [0.3, 0.5, 0.7]    # hill-climbing basins cut at these fractions of their own peak
-  box_scale: 1.0             # a region's box, enlarged about its centre
+  region_cells: 60           # contrast map: the level whose short side is closest to this many cells
   ring: 0.25                 # surround ring width of the contrast score, relative to the box side
-  peak_power: 1.0            # score = inside^peak_power * contrast^contrast_power
+  tight_frac: 0.2            # strip width of the tightness score, relative to the box side
+  vote_iou: 0.6              # a box's score sums the evidence of the boxes overlapping it by more than this IoU
+  inside_power: 1.0          # evidence = inside^inside_power * contrast^contrast_power * tightness^tight_power
   contrast_power: 1.0
+  tight_power: 1.0

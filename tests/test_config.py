@@ -71,9 +71,9 @@ def test_table_names_are_constructor_keywords(name):
 def test_proposal_keys_are_proposer_keywords_and_reach_it():
     names = [a.name for a in PROPOSAL_ARGS]
     assert len(names) == len(set(names)) and set(names) <= _keywords(ProtoObjectProposer.__init__)
-    m = avsm_torch.create_model("avsm1", **{"proposals.box_scale": 1.25, "proposals.basin_cuts": [0.4]})
+    m = avsm_torch.create_model("avsm1", **{"proposals.tight_frac": 0.3, "proposals.threshold_range": [0.1, 0.4]})
     p = ProtoObjectProposer.for_model(m, max_proposals=7)
-    assert p.box_scale == 1.25 and p.basin_cuts == [0.4] and p.max_proposals == 7
+    assert p.tight_frac == 0.3 and p.threshold_range == [0.1, 0.4] and p.max_proposals == 7
     cfg = avsm_torch.get_config("russell2014")
     q = ProtoObjectProposer.for_model(avsm_torch.create_model("russell2014"))
     for a in PROPOSAL_ARGS:

@@ -1,5 +1,5 @@
 """Proto-object proposals: recall on generated scenes, exact geometry on analytic pyramids,
-connected components against OpenCV, basins, panoramas (the seam), the torchvision detector
+connected components and their boxes against OpenCV, basins, panoramas (the seam), the torchvision detector
 adapter (eval, train, TorchScript), bad input."""
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from torchvision.models.detection.image_list import ImageList
 from torchvision.ops import box_iou
 
 import avsm_torch
-from avsm_torch.proposals import AVSMProposalStage, ProtoObjectProposer, basins, connected_components, split_wrapped_boxes
+from avsm_torch.proposals import AVSMProposalStage, ProtoObjectProposer, basins, component_boxes, connected_components, split_wrapped_boxes
 from avsm_torch.proto.pyramid import pyramid_sizes
 from avsm_torch.synthetic.proposal_scenes import SETTINGS, box_iou_wrapped, make_scene
 
@@ -98,16 +98,16 @@ def _recall(props, gts, ks=(1, 5, 20)):
 # -- recall on generated scenes -------------------------------------------------------------------
 
 
-# regression bounds below the measured 0.54 / 0.17 (textured) and 0.47 / 0.22 (cluttered) at this
+# regression bounds below the measured 0.83 / 0.40 (textured) and 0.58 / 0.22 (cluttered) at this
 # small frame size (objects of 6-54 px); the benchmark measures the targets at 240x320
-@pytest.mark.parametrize("name, bound20, bound5", [("textured", 0.45, 0.12), ("cluttered", 0.38, 0.15)])
+@pytest.mark.parametrize("name, bound20, bound5", [("textured", 0.72, 0.32), ("cluttered", 0.48, 0.16)])
 def test_recall_on_generated_scenes(scenes, name, bound20, bound5):
     _, gts, outs = scenes[name]
     props = _props(outs, max_proposals=20)
     for pr in props:
         assert pr["boxes"].shape[0] <= 20
         assert bool((pr["scores"][1:] <= pr["scores"][:-1]).all()), "scores are not sorted"
-        assert set(pr) == {"boxes", "scores", "scale", "source", "wrapped"}
+        assert set(pr) == {"boxes", "scores", "scale", "source", "level", "wrapped"}
     rec, abo, n = _recall(props, gts)
     print(f"\n[recall {name}] {len(gts)} scenes, {n} objects: recall@1 {rec[1]:.3f} @5 {rec[5]:.3f} @20 {rec[20]:.3f}; mean best IoU {abo:.3f}")
     assert rec[20] >= bound20 and rec[5] >= bound5
@@ -148,9 +148,11 @@ def test_options_change_the_output_as_documented(scenes):
     assert all(bool((p["source"] == 0).all()) for p in only_sum)
     both = _props(outs, max_proposals=100)
     assert any(bool((p["source"] > 0).any()) for p in both)
-    big = _props(outs, max_proposals=100, box_scale=1.5)
+    fine = _props(outs, max_proposals=100, levels=1)
+    assert all(bool((p["level"] == 0).all()) for p in fine)
+    assert any(bool((p["level"] > 0).any()) for p in both)
     side = lambda ps: float(torch.cat([p["scale"] for p in ps]).median())  # noqa: E731
-    assert side(big) > 1.2 * side(both)
+    assert side(_props(outs, max_proposals=100, min_size=20.0)) > side(both)
 
 
 def test_scriptable_core_matches_eager(scenes):
@@ -212,18 +214,19 @@ def test_analytic_blob_gives_centre_and_extent():
     centre = 0.5 * (top[:2] + top[2:])
     half = 0.5 * (top[2:] - top[:2])
     print(f"\n[analytic] centre {centre.tolist()} (truth {cx}, {cy}), half sides {half.tolist()} (sigma {sigma})")
-    cell = 1.0 / F07 ** p.region_level(h, w, 10)
-    torch.testing.assert_close(centre, torch.tensor([cx, cy], dtype=centre.dtype), atol=0.3 * cell, rtol=0)
-    # the box is a cut of the (resampled) Gaussian: its half side is sigma·sqrt(2 ln(1/c)) for a
-    # cut c between the lowest and highest relative cuts, times box_scale
-    lo = sigma * math.sqrt(2 * math.log(1 / 0.8)) * p.box_scale - cell
-    hi = sigma * math.sqrt(2 * math.log(1 / 0.2)) * p.box_scale * 1.15 + cell
+    cell = float(p._pooling(h, w))  # the finest candidate level's cells, in input pixels
+    torch.testing.assert_close(centre, torch.tensor([cx, cy], dtype=centre.dtype), atol=0.5 * cell, rtol=0)
+    # the box is a component of the Gaussian cut at a level t of threshold_range (of its peak):
+    # its half side is sigma·sqrt(2 ln(1/t)), within a cell
+    t_lo, t_hi = p.threshold_range
+    lo = sigma * math.sqrt(2 * math.log(1 / t_hi)) - cell
+    hi = sigma * math.sqrt(2 * math.log(1 / t_lo)) + cell
     assert bool((half >= lo).all() and (half <= hi).all()), (half.tolist(), lo, hi)
     assert float(half[0]) == pytest.approx(float(half[1]), rel=0.1)  # a round blob gives a square
 
 
 def test_touching_blobs_give_one_box_each():
-    # two blobs whose footprints touch: hill-climbing basins split them where components merge
+    # two blobs whose footprints touch: the higher cuts split them where the lower ones merge
     h, w = 240, 320
     a, b = (120.0, 120.0, 16.0), (170.0, 120.0, 10.0)
     sal, grp = analytic_outputs(h, w, [a, b])
@@ -274,6 +277,25 @@ def test_connected_components_match_opencv():
             assert ((lab[b] > 0) == (ref > 0)).all()
             pairs = set(zip(lab[b][ref > 0].tolist(), ref[ref > 0].tolist()))
             assert len(pairs) == len({a for a, _ in pairs}) == len({c for _, c in pairs})  # a bijection
+
+
+def test_component_boxes_match_opencv():
+    rng = np.random.default_rng(4)
+    m = rng.random((3, 29, 37)) < 0.4
+    plane, x1, y1, x2, y2, area = component_boxes(torch.from_numpy(m))
+    for b in range(3):
+        _, _, st, _ = cv2.connectedComponentsWithStats(m[b].astype(np.uint8), connectivity=8)
+        ref = sorted((int(s[0]), int(s[1]), int(s[0] + s[2]), int(s[1] + s[3]), int(s[4])) for s in st[1:])
+        got = sorted((int(x1[i]), int(y1[i]), int(x2[i]), int(y2[i]), int(area[i])) for i in range(len(plane)) if int(plane[i]) == b)
+        assert got == ref
+    # across the seam: one component, unwrapped after its largest gap of columns
+    m = np.zeros((1, 6, 10), dtype=bool)
+    m[0, 1:3, 8:] = True
+    m[0, 2:4, :2] = True
+    plane, x1, y1, x2, y2, area = component_boxes(torch.from_numpy(m), wrap=True)
+    assert [float(v) for v in (x1[0], y1[0], x2[0], y2[0], area[0])] == [8.0, 1.0, 12.0, 4.0, 8.0]
+    assert component_boxes(torch.from_numpy(m), wrap=False)[0].shape[0] == 2
+    assert component_boxes(torch.zeros(2, 4, 4, dtype=torch.bool))[0].shape[0] == 0
 
 
 # -- panoramas ----------------------------------------------------------------------------------
@@ -336,10 +358,12 @@ def test_image_size_must_match_the_maps(scenes):
         ProtoObjectProposer(max_proposals=0)
     with pytest.raises(ValueError, match="threshold_range"):
         ProtoObjectProposer(threshold_range=(0.5, 1.5))
-    with pytest.raises(ValueError, match="basin_cuts"):
-        ProtoObjectProposer(basin_cuts=(0.0,))
-    with pytest.raises(ValueError, match="relative_range"):
-        ProtoObjectProposer(relative_range=(0.8, 0.2))
+    with pytest.raises(ValueError, match="levels"):
+        ProtoObjectProposer(levels=0)
+    with pytest.raises(ValueError, match="tight_frac"):
+        ProtoObjectProposer(tight_frac=0.0)
+    with pytest.raises(ValueError, match="vote_iou"):
+        ProtoObjectProposer(vote_iou=1.0)
 
 
 def test_empty_maps_give_no_proposals(model):

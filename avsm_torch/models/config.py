@@ -313,16 +313,18 @@ PROPOSAL_ARGS: Tuple[Arg, ...] = (
     Arg("proposals.max_proposals", "max_proposals", _integer(1)),
     Arg("proposals.iou_threshold", "iou_threshold", _real(0.0, 1.0, lo_open=True)),
     Arg("proposals.min_size", "min_size", _real(0.0)),
-    Arg("proposals.region_cells", "region_cells", _real(0.0, lo_open=True)),
+    Arg("proposals.levels", "levels", _integer(1)),
+    Arg("proposals.fine_cells", "fine_cells", _real(0.0, lo_open=True)),
     Arg("proposals.n_thresholds", "n_thresholds", _integer(1)),
     Arg("proposals.threshold_range", "threshold_range", _sequence(_real(0.0, 1.0), length=2)),
-    Arg("proposals.relative_range", "relative_range", _sequence(_real(0.0, 1.0), length=2)),
     Arg("proposals.channel_maps", "channel_maps", _boolean),
-    Arg("proposals.basin_cuts", "basin_cuts", _sequence(_real(0.0, 1.0, lo_open=True, hi_open=True), nonempty=False)),
-    Arg("proposals.box_scale", "box_scale", _real(0.0, lo_open=True)),
+    Arg("proposals.region_cells", "region_cells", _real(0.0, lo_open=True)),
     Arg("proposals.ring", "ring", _real(0.0)),
-    Arg("proposals.peak_power", "peak_power", _real(0.0)),
+    Arg("proposals.tight_frac", "tight_frac", _real(0.0, 0.5, lo_open=True)),
+    Arg("proposals.vote_iou", "vote_iou", _real(0.0, 1.0, hi_open=True)),
+    Arg("proposals.inside_power", "inside_power", _real(0.0)),
     Arg("proposals.contrast_power", "contrast_power", _real(0.0)),
+    Arg("proposals.tight_power", "tight_power", _real(0.0)),
 )
 
 

@@ -5,6 +5,6 @@
 - :class:`AVSMProposalStage` (:mod:`.detector`): ``detector.rpn = AVSMProposalStage(model)``.
 """
 from .detector import AVSMProposalStage
-from .proposer import ProtoObjectProposer, basins, connected_components, split_wrapped_boxes
+from .proposer import ProtoObjectProposer, basins, component_boxes, connected_components, split_wrapped_boxes
 
-__all__ = ["ProtoObjectProposer", "AVSMProposalStage", "split_wrapped_boxes", "connected_components", "basins"]
+__all__ = ["ProtoObjectProposer", "AVSMProposalStage", "split_wrapped_boxes", "connected_components", "component_boxes", "basins"]

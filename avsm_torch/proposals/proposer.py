@@ -55,12 +55,12 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
-from torchvision.ops import batched_nms
+from torchvision.ops import batched_nms, box_iou
 
 from ..ops.kernels import DEFAULT_R0
 from ..proto.pyramid import HALF_OCTAVE, pyramid_sizes
 
-__all__ = ["ProtoObjectProposer", "split_wrapped_boxes", "connected_components", "basins"]
+__all__ = ["ProtoObjectProposer", "split_wrapped_boxes", "connected_components", "component_boxes", "basins"]
 
 
 def _pad_hw(x: Tensor, wrap: bool, value: float) -> Tensor:
@@ -78,34 +78,32 @@ def _max3x3(x: Tensor) -> Tensor:
     return torch.maximum(torch.maximum(r[..., :-2, :], r[..., 1:-1, :]), r[..., 2:, :])
 
 
-def connected_components(mask: Tensor, wrap: bool = False) -> Tensor:
-    """8-connected component labels of a (B, h, w) boolean mask.
+def _run_roots(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor, Tensor]:
+    """Row runs of a (B, h, w) boolean mask and their 8-connected components.
 
-    Each component's label is 1 + the largest flat index (within its image) of its pixels; the
-    background is 0. The mask's row runs are the nodes of a graph whose edges join runs that touch
-    in adjacent rows (and, with ``wrap``, across the seam); the graph's components come from
-    hooking and pointer jumping (Shiloach–Vishkin): a few dozen vectorised passes over the runs,
-    whatever the components' shapes.
-
-    Args:
-        mask: (B, h, w) bool.
-        wrap: columns are circular (equirectangular panoramas).
+    The runs are the nodes of a graph whose edges join runs that touch in adjacent rows (and,
+    with ``wrap``, across the seam); its components come from hooking and pointer jumping
+    (Shiloach–Vishkin): a few dozen vectorised passes over the runs, whatever the shapes.
 
     Returns:
-        (B, h, w) int64 labels.
+        (start (R,) flat index (over B·h·w) of each run's first cell, end (R,) flat index of its
+        last cell, root (R,) index of the smallest run of its component, run (B, h, w) the run
+        index of every masked cell); runs in flat order.
     """
     b, h, w = mask.shape[0], mask.shape[1], mask.shape[2]
     dev = mask.device
     m = mask.to(torch.bool)
     left = torch.zeros_like(m)
     left[:, :, 1:] = m[:, :, :-1]
+    right = torch.zeros_like(m)
+    right[:, :, :-1] = m[:, :, 1:]
     start = m & ~left  # a run starts at every masked cell whose left neighbour (same row, no wrap) is off
-    run = torch.cumsum(start.reshape(-1).long(), dim=0) - 1  # run index of every masked cell
-    n_runs = int(start.sum())
-    lab = torch.zeros(b, h, w, dtype=torch.long, device=dev)
+    starts = torch.nonzero(start.reshape(-1)).squeeze(1)
+    ends = torch.nonzero((m & ~right).reshape(-1)).squeeze(1)
+    n_runs = starts.shape[0]
+    run = (torch.cumsum(start.reshape(-1).long(), dim=0) - 1).view(b, h, w)  # run index of every masked cell
     if n_runs == 0:
-        return lab
-    run = run.view(b, h, w)
+        return starts, ends, starts, run
     us: List[Tensor] = []
     vs: List[Tensor] = []
     if h > 1:
@@ -163,10 +161,81 @@ def connected_components(mask: Tensor, wrap: bool = False) -> Tensor:
             if bool(torch.equal(nxt, parent)):
                 break
             parent = nxt
+    return starts, ends, parent, run
+
+
+def connected_components(mask: Tensor, wrap: bool = False) -> Tensor:
+    """8-connected component labels of a (B, h, w) boolean mask.
+
+    Each component's label is 1 + the largest flat index (within its image) of its pixels; the
+    background is 0. Computed on the mask's row runs (see :func:`component_boxes`).
+
+    Args:
+        mask: (B, h, w) bool.
+        wrap: columns are circular (equirectangular panoramas).
+
+    Returns:
+        (B, h, w) int64 labels.
+    """
+    b, h, w = mask.shape[0], mask.shape[1], mask.shape[2]
+    m = mask.to(torch.bool)
+    lab = torch.zeros(b * h * w, dtype=torch.long, device=mask.device)
+    starts, ends, root, run = _run_roots(m, wrap)
+    if starts.numel() == 0:
+        return lab.view(b, h, w)
+    big = torch.zeros_like(root).scatter_reduce(0, root, torch.remainder(ends, h * w), "amax", include_self=False)
     cells = torch.nonzero(m.reshape(-1)).squeeze(1)
-    root = parent[run.reshape(-1)[cells]]
-    big = torch.zeros(n_runs, dtype=torch.long, device=dev).scatter_reduce(0, root, torch.remainder(cells, h * w), "amax", include_self=False)
-    return lab.reshape(-1).index_put((cells,), big[root] + 1).view(b, h, w)
+    return lab.index_put((cells,), big[root[run.reshape(-1)[cells]]] + 1).view(b, h, w)
+
+
+def component_boxes(mask: Tensor, wrap: bool = False) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
+    """Bounding boxes of the 8-connected components of a (B, h, w) boolean mask.
+
+    Args:
+        mask: (B, h, w) bool.
+        wrap: columns are circular: a component across the seam is unwrapped after its largest
+            circular gap of columns (x1 in [0, w), x2 up to x1 + w).
+
+    Returns:
+        (plane (K,) int64, x1, y1, x2, y2 (K,) in cells (a cell i spans [i, i + 1)), area (K,)
+        cells) per component, by increasing plane.
+    """
+    b, h, w = mask.shape[0], mask.shape[1], mask.shape[2]
+    dev = mask.device
+    starts, ends, root, _ = _run_roots(mask, wrap)
+    if starts.numel() == 0:
+        z = torch.zeros(0, dtype=torch.float32, device=dev)
+        return torch.zeros(0, dtype=torch.long, device=dev), z, z, z, z, z
+    plane = torch.div(starts, h * w, rounding_mode="floor")
+    pos = torch.remainder(starts, h * w)
+    y = torch.div(pos, w, rounding_mode="floor")
+    xs = torch.remainder(pos, w)
+    xe = torch.remainder(ends, w)
+    is_root = root == torch.arange(root.shape[0], device=dev)
+    ids = torch.nonzero(is_root).squeeze(1)
+    k = ids.shape[0]
+    # compact component index of every run
+    comp = torch.zeros_like(root).index_put((ids,), torch.arange(k, device=dev))[root]
+    if wrap:
+        # occupied columns per component (a difference array over the runs), then each
+        # component's runs left of the first column after its largest gap move by +w
+        diff = torch.zeros(k, w + 1, dtype=torch.long, device=dev)
+        one = torch.ones_like(xs)
+        diff.index_put_((comp, xs), one, accumulate=True)
+        diff.index_put_((comp, xe + 1), -one, accumulate=True)
+        occ = torch.cumsum(diff, dim=1)[:, :w] > 0
+        first = _arc_start(occ)
+        shift = (xs < first[comp]).long() * w
+        xs = xs + shift
+        xe = xe + shift
+    big = torch.full((k,), h * w + w, dtype=torch.long, device=dev)
+    x1 = big.scatter_reduce(0, comp, xs, "amin")
+    x2 = torch.full_like(big, -1).scatter_reduce(0, comp, xe, "amax") + 1
+    y1 = big.scatter_reduce(0, comp, y, "amin")
+    y2 = torch.full_like(big, -1).scatter_reduce(0, comp, y, "amax") + 1
+    area = torch.zeros_like(big).scatter_add(0, comp, xe - xs + 1)
+    f = torch.float32
+    return plane[ids], x1.to(f), y1.to(f), x2.to(f), y2.to(f), area.to(f)
 
 
 def basins(maps: Tensor, wrap: bool = False) -> Tensor:
@@ -213,6 +282,19 @@ def basins(maps: Tensor, wrap: bool = False) -> Tensor:
             break
         ptr = nxt
     return ptr.view(b, h, w)
+
+
+def _arc_start(occ: Tensor) -> Tensor:
+    """First column after the largest circular run of unoccupied columns, per row of (K, w)."""
+    k, w = occ.shape[0], occ.shape[1]
+    occ2 = torch.cat([occ, occ], dim=1)
+    idx = torch.arange(2 * w, device=occ.device).view(1, -1).expand(k, 2 * w)
+    last = torch.where(occ2, idx, torch.full_like(idx, -1)).cummax(dim=1).values
+    run = torch.where(occ2, torch.zeros_like(idx), idx - last)
+    end = run.argmax(dim=1)
+    gap = run.gather(1, end.unsqueeze(1)).squeeze(1)
+    start = torch.remainder(end + 1, w)
+    return torch.where(gap > 0, start, torch.zeros_like(start))
 
 
 def split_wrapped_boxes(boxes: Tensor, width: float) -> Tuple[Tensor, Tensor]:
@@ -300,16 +382,20 @@ class ProtoObjectProposer(nn.Module):
         max_proposals: at most this many boxes per image after NMS (highest scores first).
         iou_threshold: NMS overlap threshold.
         min_size: boxes narrower or lower than this many input pixels are dropped.
-        region_cells: the region level is the pyramid level whose short side is closest to this
-            many cells (at least level 1, at most the deepest level).
-        n_thresholds: cut levels per region map.
+        levels: the candidates come from the finest ``levels`` grouping levels.
+        fine_cells: a candidate level whose short side has more than this many cells is
+            max-pooled by ``floor(short / fine_cells)`` first.
+        n_thresholds: cut levels per candidate map.
         threshold_range: (lowest, highest) cut level, as fractions of the map's maximum.
-        relative_range: (lo, hi): a component cut at t with peak p is kept when lo <= t / p <= hi.
-        channel_maps: also cut each channel's map F_c, not only their sum.
-        box_scale: a component's box is enlarged about its centre by this factor.
+        channel_maps: also cut each channel's map, not only the channel sum.
+        region_cells: the contrast map lives on the pyramid level whose short side is closest to
+            this many cells.
         ring: relative width of the surround ring of the contrast score (each side grows by
             ``ring`` times the box's side).
-        peak_power, contrast_power: exponents of the score's two factors.
+        tight_frac: width of the strips of the tightness score, relative to the box's side.
+        vote_iou: a candidate's score sums the evidence of the candidates overlapping it by more
+            than this IoU (weighted by the IoU).
+        inside_power, contrast_power, tight_power: exponents of the evidence's three factors.
         factor: pyramid factor f (half-octave 0.7071 by default; 0.5 full-octave).
         collapse_level: pyramid level of the saliency map (8), to check the maps' sizes.
         wrap: equirectangular panorama (circular columns; see the module notes).
@@ -319,13 +405,14 @@ class ProtoObjectProposer(nn.Module):
         ``proposer(out, image_size=(H, W))`` with ``out`` a zoo model's output (``.saliency``
         (B, 1, h, w) and ``.grouping``, a list of (B, C, H_k, W_k)); or
         ``proposer.propose(saliency, grouping, (H, W))`` (TorchScript). Without grouping levels
-        the saliency map itself is the only region map (at the collapse level).
+        the saliency map itself is the only candidate and contrast map (at the collapse level).
 
     Returns:
         one dict per image: ``boxes`` (K, 4) xyxy float in input pixels, clipped to the image;
-        ``scores`` (K,) in [0, 1], decreasing; ``scale`` (K,) proto-object radius in input pixels
-        (half the geometric mean of the box's sides); ``source`` (K,) int64 (0 the channel sum,
-        1 + c the map of channel c); ``wrapped`` (K,) bool.
+        ``scores`` (K,) in [0, 1], decreasing (1 for the first); ``scale`` (K,) proto-object
+        radius in input pixels (half the geometric mean of the box's sides); ``source`` (K,) int64
+        (0 the channel sum, 1 + c the map of channel c); ``level`` (K,) int64, the 0-based pyramid
+        level the box was cut from; ``wrapped`` (K,) bool.
 
     Example:
         >>> import torch, avsm_torch
@@ -335,25 +422,27 @@ class ProtoObjectProposer(nn.Module):
         4
     """
 
-    # list attributes that may be empty: their TorchScript types, as objects (this module's
-    # annotations are strings under ``from __future__ import annotations``)
-    __annotations__ = {"basin_cuts": List[float], "threshold_range": List[float], "relative_range": List[float]}
+    # list attributes: their TorchScript types, as objects (this module's annotations are
+    # strings under ``from __future__ import annotations``)
+    __annotations__ = {"threshold_range": List[float]}
 
     def __init__(
         self,
         max_proposals: int = 100,
-        iou_threshold: float = 0.6,
-        min_size: float = 4.0,
-        region_cells: float = 60.0,
-        n_thresholds: int = 12,
-        threshold_range: Sequence[float] = (0.04, 0.8),
-        relative_range: Sequence[float] = (0.4, 0.9),
+        iou_threshold: float = 0.5,
+        min_size: float = 6.0,
+        levels: int = 4,
+        fine_cells: float = 85.0,
+        n_thresholds: int = 5,
+        threshold_range: Sequence[float] = (0.06, 0.5),
         channel_maps: bool = True,
-        basin_cuts: Sequence[float] = (0.3, 0.5, 0.7),
-        box_scale: float = 1.0,
+        region_cells: float = 60.0,
         ring: float = 0.25,
-        peak_power: float = 1.0,
+        tight_frac: float = 0.2,
+        vote_iou: float = 0.6,
+        inside_power: float = 1.0,
         contrast_power: float = 1.0,
+        tight_power: float = 1.0,
         factor: float = HALF_OCTAVE,
         collapse_level: int = 8,
         wrap: bool = False,
@@ -366,6 +455,10 @@ class ProtoObjectProposer(nn.Module):
             raise ValueError(f"iou_threshold: expected a value in (0, 1], got {iou_threshold}")
         if float(min_size) < 0.0:
             raise ValueError(f"min_size: expected >= 0, got {min_size}")
+        if int(levels) < 1:
+            raise ValueError(f"levels: expected an integer >= 1, got {levels}")
+        if float(fine_cells) < 2.0:
+            raise ValueError(f"fine_cells: expected >= 2 cells, got {fine_cells}")
         if float(region_cells) < 2.0:
             raise ValueError(f"region_cells: expected >= 2 cells, got {region_cells}")
         if int(n_thresholds) < 1:
@@ -373,19 +466,16 @@ class ProtoObjectProposer(nn.Module):
         tr = [float(v) for v in threshold_range]
         if len(tr) != 2 or not 0.0 < tr[0] <= tr[1] < 1.0:
             raise ValueError(f"threshold_range: expected (lo, hi) with 0 < lo <= hi < 1, got {list(threshold_range)}")
-        rr = [float(v) for v in relative_range]
-        if len(rr) != 2 or not 0.0 <= rr[0] <= rr[1] <= 1.0:
-            raise ValueError(f"relative_range: expected (lo, hi) with 0 <= lo <= hi <= 1, got {list(relative_range)}")
-        bc = [float(v) for v in basin_cuts]
-        for v in bc:
-            if not 0.0 < v < 1.0:
-                raise ValueError(f"basin_cuts: expected fractions in (0, 1), got {list(basin_cuts)}")
-        if float(box_scale) <= 0.0:
-            raise ValueError(f"box_scale: expected > 0, got {box_scale}")
         if float(ring) <= 0.0:
             raise ValueError(f"ring: expected > 0, got {ring}")
-        if float(peak_power) < 0.0 or float(contrast_power) < 0.0:
-            raise ValueError(f"peak_power, contrast_power: expected >= 0, got {peak_power}, {contrast_power}")
+        if not 0.0 < float(tight_frac) <= 0.5:
+            raise ValueError(f"tight_frac: expected a value in (0, 0.5], got {tight_frac}")
+        if not 0.0 <= float(vote_iou) < 1.0:
+            raise ValueError(f"vote_iou: expected a value in [0, 1), got {vote_iou}")
+        if min(float(inside_power), float(contrast_power), float(tight_power)) < 0.0:
+            raise ValueError(
+                f"inside_power, contrast_power, tight_power: expected >= 0, got {inside_power}, {contrast_power}, {tight_power}"
+            )
         if not 0.0 < float(factor) < 1.0:
             raise ValueError(f"factor: expected 0 < factor < 1, got {factor}")
         if int(collapse_level) < 1:
@@ -393,16 +483,18 @@ class ProtoObjectProposer(nn.Module):
         self.max_proposals = int(max_proposals)
         self.iou_threshold = float(iou_threshold)
         self.min_size = float(min_size)
-        self.region_cells = float(region_cells)
+        self.levels = int(levels)
+        self.fine_cells = float(fine_cells)
         self.n_thresholds = int(n_thresholds)
         self.threshold_range: List[float] = tr
-        self.relative_range: List[float] = rr
         self.channel_maps = bool(channel_maps)
-        self.basin_cuts: List[float] = bc
-        self.box_scale = float(box_scale)
+        self.region_cells = float(region_cells)
         self.ring = float(ring)
-        self.peak_power = float(peak_power)
+        self.tight_frac = float(tight_frac)
+        self.vote_iou = float(vote_iou)
+        self.inside_power = float(inside_power)
         self.contrast_power = float(contrast_power)
+        self.tight_power = float(tight_power)
         self.factor = float(factor)
         self.collapse_level = int(collapse_level)
         self.wrap = bool(wrap)
@@ -484,49 +576,49 @@ class ProtoObjectProposer(nn.Module):
         mx = acc.amax(dim=(2, 3), keepdim=True)
         return acc / torch.where(mx > 0, mx, torch.ones_like(mx))
 
-    # --------------------------------------------------------------- regions
+    # ------------------------------------------------------------ candidates
     def _thresholds(self, dt: torch.dtype, dev: torch.device) -> Tensor:
         lo, hi = self.threshold_range[0], self.threshold_range[1]
         if self.n_thresholds > 1:
             return torch.exp(torch.linspace(math.log(lo), math.log(hi), self.n_thresholds, dtype=dt, device=dev))
         return torch.full((1,), lo, dtype=dt, device=dev)
 
-    def _components(self, maps: Tensor) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
-        """Connected components of (N, h, w) maps (maximum 1) at every cut level.
+    def _pooling(self, h: int, w: int) -> int:
+        """Max-pooling factor of a candidate level of h × w cells (see ``fine_cells``)."""
+        return max(1, int(math.floor(float(min(h, w)) / self.fine_cells)))
 
-        Returns (map index, x1, y1, x2, y2 in cells, peak, cut level) per component.
+    def _level_maps(self, g: Tensor) -> Tensor:
+        """(B, M, h', w') candidate maps of one level's (B, C, h, w) activity: the channel sum and,
+        with ``channel_maps``, each channel; max-pooled (see ``fine_cells``), each divided by its maximum."""
+        maps = g.sum(dim=1, keepdim=True)
+        if self.channel_maps and g.shape[1] > 1:
+            maps = torch.cat([maps, g], dim=1)
+        p = self._pooling(g.shape[2], g.shape[3])
+        if p > 1:
+            maps = F.max_pool2d(maps, p, p, ceil_mode=True)
+        mx = maps.amax(dim=(2, 3), keepdim=True)
+        return maps / torch.where(mx > 0, mx, torch.ones_like(mx))
+
+    def _level_candidates(self, g: Tensor, k: int) -> Tuple[Tensor, Tensor, Tensor]:
+        """Boxes of the connected components of one level's candidate maps at every cut level.
+
+        Args:
+            g: (B, C, h, w) activity of 0-based pyramid level ``k``.
+
+        Returns:
+            (image index (N,), map index (N,), boxes (N, 4) xyxy in input pixels, unclipped).
         """
-        n, h, w = maps.shape[0], maps.shape[1], maps.shape[2]
+        maps = self._level_maps(g)
+        b, nm, h, w = maps.shape[0], maps.shape[1], maps.shape[2], maps.shape[3]
         ts = self._thresholds(maps.dtype, maps.device)
         nt = ts.shape[0]
-        s = maps.unsqueeze(1).expand(n, nt, h, w).reshape(n * nt, h, w)
-        tt = ts.view(1, nt, 1, 1).expand(n, nt, h, w).reshape(n * nt, h, w)
-        lab = connected_components(s > tt, self.wrap)
-        plane, x1, y1, x2, y2, peak, cut = self._label_boxes(s, lab, tt)
-        return torch.div(plane, nt, rounding_mode="floor"), x1, y1, x2, y2, peak, cut
-
-    def _basin_regions(self, maps: Tensor) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
-        """Each hill-climbing basin of (N, h, w) maps cut at every fraction of ``basin_cuts`` of its own peak.
-
-        Basins whose peak is below ``threshold_range[0]`` are noise and skipped. Returns (map index,
-        x1, y1, x2, y2 in cells, peak, cut level) per region.
-        """
-        n, h, w = maps.shape[0], maps.shape[1], maps.shape[2]
-        dev = maps.device
-        dt = maps.dtype
-        cuts = torch.tensor(self.basin_cuts, dtype=dt, device=dev)
-        nb = cuts.shape[0]
-        root = basins(maps, self.wrap)  # (n, h, w) flat index of the cell's maximum
-        flat = maps.reshape(n, h * w)
-        peak = flat.gather(1, root.reshape(n, h * w)).view(n, h, w)
-        s = maps.unsqueeze(1).expand(n, nb, h, w).reshape(n * nb, h, w)
-        pk = peak.unsqueeze(1).expand(n, nb, h, w).reshape(n * nb, h, w)
-        tt = pk * cuts.view(1, nb, 1, 1).expand(n, nb, 1, 1).reshape(n * nb, 1, 1)
-        rt = root.unsqueeze(1).expand(n, nb, h, w).reshape(n * nb, h, w)
-        inside = (s >= tt) & (pk >= self.threshold_range[0])
-        lab = torch.where(inside, rt + 1, torch.zeros_like(rt))
-        plane, x1, y1, x2, y2, pmax, cut = self._label_boxes(s, lab, tt)
-        return torch.div(plane, nb, rounding_mode="floor"), x1, y1, x2, y2, pmax, cut
+        s = maps.reshape(b * nm, 1, h, w).expand(b * nm, nt, h, w).reshape(b * nm * nt, h, w)
+        tt = ts.view(1, nt, 1, 1).expand(b * nm, nt, 1, 1).reshape(b * nm * nt, 1, 1)
+        plane, x1, y1, x2, y2, _ = component_boxes(s > tt, self.wrap)
+        mi = torch.div(plane, nt, rounding_mode="floor")
+        cell = float(self._pooling(g.shape[2], g.shape[3])) * self.factor ** (-k)  # input pixels per cell
+        boxes = torch.stack([x1, y1, x2, y2], dim=1).to(maps.dtype) * cell
+        return torch.div(mi, nm, rounding_mode="floor"), torch.remainder(mi, nm), boxes
 
     def _label_boxes(self, s: Tensor, lab: Tensor, tt: Tensor) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
         """Boxes of labelled regions of (P, h, w) planes ``s`` cut at per-cell levels ``tt``.
@@ -567,7 +659,7 @@ class ProtoObjectProposer(nn.Module):
             # each region's columns are unwrapped after its largest circular gap
             occ = torch.zeros(k, w, dtype=torch.bool, device=dev)
             occ[inv, px.long()] = True
-            start = self._arc_start(occ)
+            start = _arc_start(occ)
             shift = (px.long() < start[inv]).to(dt) * float(w)
             x1c = x1c + shift
             x2c = x2c + shift
@@ -605,19 +697,6 @@ class ProtoObjectProposer(nn.Module):
                 e = torch.where(pos == hi - 1, torch.full_like(e, float(hi)), e)
         return e
 
-    @staticmethod
-    def _arc_start(occ: Tensor) -> Tensor:
-        """First column after the largest circular run of unoccupied columns, per row of (K, w)."""
-        k, w = occ.shape[0], occ.shape[1]
-        occ2 = torch.cat([occ, occ], dim=1)
-        idx = torch.arange(2 * w, device=occ.device).view(1, -1).expand(k, 2 * w)
-        last = torch.where(occ2, idx, torch.full_like(idx, -1)).cummax(dim=1).values
-        run = torch.where(occ2, torch.zeros_like(idx), idx - last)
-        end = run.argmax(dim=1)
-        gap = run.gather(1, end.unsqueeze(1)).squeeze(1)
-        start = torch.remainder(end + 1, w)
-        return torch.where(gap > 0, start, torch.zeros_like(start))
-
     def _contrast(self, fmap: Tensor, b: Tensor, x1: Tensor, y1: Tensor, x2: Tensor, y2: Tensor, w_in: float, h_in: float) -> Tuple[Tensor, Tensor]:
         """(inside mean, 1 − ring mean / inside mean clamped to [0, 1]) of (B, h, w) ``fmap`` for
         boxes in cell units, both measured on the part of the map inside the image."""
@@ -647,6 +726,67 @@ class ProtoObjectProposer(nn.Module):
         c = 1.0 - ring / inside.clamp(min=1e-12)
         return inside, torch.where((oa - ia) > 1e-6, c, torch.ones_like(c)).clamp(0.0, 1.0)
 
+    def _tightness(self, fmap: Tensor, b: Tensor, x1: Tensor, y1: Tensor, x2: Tensor, y2: Tensor, w_in: float, h_in: float) -> Tensor:
+        """How tightly boxes (cell units of (B, h, w) ``fmap``) enclose their activity, in [0, 1].
+
+        Per side, a strip just inside the box and one just outside it (``tight_frac`` of the
+        box's side wide, at least one cell) give 1 − outside mean / inside mean, clamped to [0, 1];
+        the score is the mean over the four sides. A whole object's outline ends at its box; a
+        fragment's continues beyond the side where it was cut.
+        """
+        bw = x2 - x1
+        bh = y2 - y1
+        if self.wrap:
+            w = fmap.shape[2]
+            fmap = torch.cat([fmap, fmap, fmap], dim=2)
+            x1 = x1 + float(w)
+            x2 = x2 + float(w)
+            w_lim = 3.0 * float(w)
+        else:
+            w_lim = w_in
+        ii = _integral(fmap)
+        ii = ii[:, : int(math.ceil(h_in)) + 1, : int(math.ceil(w_lim)) + 1]
+        sw = (self.tight_frac * bw).clamp(min=1.0)
+        sh = (self.tight_frac * bh).clamp(min=1.0)
+        xs1 = [x1, x1 - sw, x2 - sw, x2, x1, x1, x1, x1]
+        xs2 = [x1 + sw, x1, x2, x2 + sw, x2, x2, x2, x2]
+        ys1 = [y1, y1, y1, y1, y1, y1 - sh, y2 - sh, y2]
+        ys2 = [y2, y2, y2, y2, y1 + sh, y1, y2, y2 + sh]
+        means: List[Tensor] = []
+        for j in range(8):
+            a1, a2 = xs1[j], xs2[j]
+            c1, c2 = ys1[j], ys2[j]
+            s = _box_sum(ii, b, a1, c1, a2, c2)
+            area = (a2.clamp(0.0, w_lim) - a1.clamp(0.0, w_lim)) * (c2.clamp(0.0, h_in) - c1.clamp(0.0, h_in))
+            # a strip outside the map counts as empty surround
+            means.append(torch.where(area > 1e-6, s / area.clamp(min=1e-6), torch.zeros_like(s)))
+        t = torch.zeros_like(x1)
+        for j in range(4):
+            t = t + (1.0 - means[2 * j + 1] / means[2 * j].clamp(min=1e-12)).clamp(0.0, 1.0)
+        return 0.25 * t
+
+    def _vote(self, boxes: Tensor, base: Tensor, bidx: Tensor, bsz: int, width: float) -> Tensor:
+        """Each candidate's score: Σ_j IoU_ij · base_j over the candidates j of its image with
+        IoU_ij > ``vote_iou`` (itself included), divided by the image's largest such sum."""
+        out = torch.zeros_like(base)
+        for i in range(bsz):
+            sel = torch.nonzero(bidx == i).squeeze(1)
+            if sel.numel() == 0:
+                continue
+            # identical boxes (the same cut at several levels) have the same evidence: vote once,
+            # with their multiplicity
+            bx, inv, cnt = torch.unique(boxes[sel], dim=0, return_inverse=True, return_counts=True)
+            ev = torch.zeros(bx.shape[0], dtype=base.dtype, device=base.device).scatter_reduce(0, inv, base[sel], "amax", include_self=False)
+            iou = box_iou(bx, bx)
+            if self.wrap:
+                sh = torch.tensor([width, 0.0, width, 0.0], dtype=bx.dtype, device=bx.device)
+                iou = torch.maximum(iou, torch.maximum(box_iou(bx, bx + sh), box_iou(bx, bx - sh)))
+            wgt = torch.where(iou > self.vote_iou, iou, torch.zeros_like(iou))
+            v = torch.mv(wgt, ev * cnt.to(ev.dtype))
+            mx = v.max()
+            out[sel] = (v / torch.where(mx > 0, mx, torch.ones_like(mx)))[inv]
+        return out
+
     # ------------------------------------------------------------------- main
     @torch.jit.export
     def propose(self, saliency: Tensor, grouping: List[Tensor], image_size: List[int]) -> List[Dict[str, Tensor]]:
@@ -654,79 +794,78 @@ class ProtoObjectProposer(nn.Module):
         self._check(saliency, grouping, image_size)
         hh, ww = float(image_size[0]), float(image_size[1])
         bsz = saliency.shape[0]
-        dev = saliency.device
         dt = saliency.dtype
         if not bool(torch.isfinite(saliency).all()):
             raise ValueError("saliency: expected finite values, got NaN or inf")
+        bidxs: List[Tensor] = []
+        sources: List[Tensor] = []
+        lvls: List[Tensor] = []
+        cands: List[Tensor] = []
         if len(grouping) > 0:
+            if self.wrap:
+                grouping = [g[..., : self._seam_columns(ww, k, g.shape[-1])] for k, g in enumerate(grouping)]
             m = self.region_level(image_size[0], image_size[1], len(grouping))
             sizes = pyramid_sizes(image_size[0], image_size[1], m + 1, self.factor)
             hm, wm = sizes[m]
             if self.wrap:
-                grouping = [g[..., : self._seam_columns(ww, k, g.shape[-1])] for k, g in enumerate(grouping)]
                 wm = self._seam_columns(ww, m, wm)
-            per = self.region_maps(grouping, m, hm, wm, dt)
+            total = self.region_maps(grouping, m, hm, wm, dt).sum(dim=1)
+            for k in range(min(self.levels, len(grouping))):
+                bi, so, bx = self._level_candidates(grouping[k].to(dt), k)
+                bidxs.append(bi)
+                sources.append(so)
+                lvls.append(torch.full_like(bi, k))
+                cands.append(bx)
+            g0 = grouping[0].to(dt)
+            tight_map = self._level_maps(g0)[:, 0]
+            tight_cell = float(self._pooling(g0.shape[2], g0.shape[3]))
         else:
             m = self.collapse_level - 1
-            per = saliency.to(dt)
+            sal = saliency.to(dt)
             if self.wrap:
-                per = per[..., : self._seam_columns(ww, m, per.shape[-1])]
-            per = per - per.amin(dim=(2, 3), keepdim=True)
-            mx = per.amax(dim=(2, 3), keepdim=True)
-            per = per / torch.where(mx > 0, mx, torch.ones_like(mx))
-        nc = per.shape[1]
-        hm, wm = per.shape[2], per.shape[3]
-        total = per.sum(dim=1)
+                sal = sal[..., : self._seam_columns(ww, m, sal.shape[-1])]
+            sal = sal - sal.amin(dim=(2, 3), keepdim=True)
+            bi, so, bx = self._level_candidates(sal, m)
+            bidxs.append(bi)
+            sources.append(so)
+            lvls.append(torch.full_like(bi, m))
+            cands.append(bx)
+            total = sal[:, 0]
+            tight_map = total
+            tight_cell = self.factor ** (-m)
         tmax = total.amax(dim=(1, 2), keepdim=True)
         total = total / torch.where(tmax > 0, tmax, torch.ones_like(tmax))
-        blank = (tmax.view(-1) <= 0)
-        if self.channel_maps and nc > 1:
-            maps = torch.cat([total.unsqueeze(1), per], dim=1)
-        else:
-            maps = total.unsqueeze(1)
-        nm = maps.shape[1]
-        flat_maps = maps.reshape(bsz * nm, hm, wm)
-        mi, x1, y1, x2, y2, peak, cut = self._components(flat_maps)
-        if len(self.basin_cuts) > 0:
-            bmi, bx1, by1, bx2, by2, bpeak, bcut = self._basin_regions(flat_maps)
-            mi = torch.cat([mi, bmi])
-            x1 = torch.cat([x1, bx1])
-            y1 = torch.cat([y1, by1])
-            x2 = torch.cat([x2, bx2])
-            y2 = torch.cat([y2, by2])
-            # a basin region is cut at a fraction of its own peak by construction
-            peak = torch.cat([peak, bpeak])
-            cut = torch.cat([cut, bcut])
-        bidx = torch.div(mi, nm, rounding_mode="floor")
-        source = torch.remainder(mi, nm)
-        rel = cut / peak.clamp(min=1e-12)
-        ok = (rel >= self.relative_range[0]) & (rel <= self.relative_range[1]) & (~blank[bidx])
-        bidx, source, x1, y1, x2, y2 = bidx[ok], source[ok], x1[ok], y1[ok], x2[ok], y2[ok]
-        # enlarge about the centre, measure the contrast on the channel sum, in cells of level m
-        cx = 0.5 * (x1 + x2)
-        cy = 0.5 * (y1 + y2)
-        hw = 0.5 * self.box_scale * (x2 - x1)
-        hh2 = 0.5 * self.box_scale * (y2 - y1)
-        x1, x2, y1, y2 = cx - hw, cx + hw, cy - hh2, cy + hh2
-        pix = self.factor ** (-m)  # input pixels per level-m cell
-        w_in = min(float(wm), ww / pix)
-        h_in = min(float(hm), hh / pix)
-        inside, contrast = self._contrast(total, bidx, x1, y1, x2, y2, w_in, h_in)
-        scores = inside.clamp(0.0, 1.0).pow(self.peak_power) * contrast.pow(self.contrast_power)
-        boxes = torch.stack([x1, y1, x2, y2], dim=1) * pix
+        tm = tight_map.amax(dim=(1, 2), keepdim=True)
+        tight_map = tight_map / torch.where(tm > 0, tm, torch.ones_like(tm))
+        bidx = torch.cat(bidxs)
+        source = torch.cat(sources)
+        level = torch.cat(lvls)
+        boxes = torch.cat(cands).reshape(-1, 4)
         # clip: rows always; columns to [0, W] or, for panoramas, x1 into [0, W) and width <= W
-        boxes[:, 1] = boxes[:, 1].clamp(0.0, hh)
-        boxes[:, 3] = boxes[:, 3].clamp(0.0, hh)
+        y1 = boxes[:, 1].clamp(0.0, hh)
+        y2 = boxes[:, 3].clamp(0.0, hh)
         if self.wrap:
             wid = (boxes[:, 2] - boxes[:, 0]).clamp(max=ww)
-            x1w = torch.remainder(boxes[:, 0], ww)
-            boxes = torch.stack([x1w, boxes[:, 1], x1w + wid, boxes[:, 3]], dim=1)
+            x1 = torch.remainder(boxes[:, 0], ww)
+            x2 = x1 + wid
         else:
-            boxes[:, 0] = boxes[:, 0].clamp(0.0, ww)
-            boxes[:, 2] = boxes[:, 2].clamp(0.0, ww)
-        keep_ok = ((boxes[:, 2] - boxes[:, 0]) >= max(self.min_size, 1e-6)) & ((boxes[:, 3] - boxes[:, 1]) >= max(self.min_size, 1e-6))
-        keep_ok = keep_ok & (scores > 0)
-        boxes, scores, bidx, source = boxes[keep_ok], scores[keep_ok], bidx[keep_ok], source[keep_ok]
+            x1 = boxes[:, 0].clamp(0.0, ww)
+            x2 = boxes[:, 2].clamp(0.0, ww)
+        boxes = torch.stack([x1, y1, x2, y2], dim=1)
+        ok = ((x2 - x1) >= max(self.min_size, 1e-6)) & ((y2 - y1) >= max(self.min_size, 1e-6))
+        boxes, bidx, source, level = boxes[ok], bidx[ok], source[ok], level[ok]
+        # evidence: centre-surround contrast on the region map, tightness on the finest level
+        pix = self.factor ** (-m)  # input pixels per region-level cell
+        hm, wm = total.shape[1], total.shape[2]
+        cb = boxes / pix
+        inside, contrast = self._contrast(total, bidx, cb[:, 0], cb[:, 1], cb[:, 2], cb[:, 3], min(float(wm), ww / pix), min(float(hm), hh / pix))
+        tb = boxes / tight_cell
+        th, tw = tight_map.shape[1], tight_map.shape[2]
+        tight = self._tightness(tight_map, bidx, tb[:, 0], tb[:, 1], tb[:, 2], tb[:, 3], min(float(tw), ww / tight_cell), min(float(th), hh / tight_cell))
+        base = inside.clamp(0.0, 1.0).pow(self.inside_power) * contrast.pow(self.contrast_power) * tight.pow(self.tight_power)
+        scores = self._vote(boxes, base, bidx, bsz, ww)
+        keep_ok = scores > 0
+        boxes, scores, bidx, source, level = boxes[keep_ok], scores[keep_ok], bidx[keep_ok], source[keep_ok], level[keep_ok]
         scale = 0.5 * torch.sqrt((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]))
         keep = self._nms(boxes, scores, bidx, ww)
         res: List[Dict[str, Tensor]] = []
@@ -734,12 +873,15 @@ class ProtoObjectProposer(nn.Module):
         for i in range(bsz):
             sel = keep[kb == i][: self.max_proposals]
             bx = boxes[sel]
+            sc = scores[sel]
+            top = sc[:1].max() if sc.numel() > 0 else torch.ones((), dtype=sc.dtype, device=sc.device)
             res.append(
                 {
                     "boxes": bx,
-                    "scores": scores[sel],
+                    "scores": sc / top,
                     "scale": scale[sel],
                     "source": source[sel],
+                    "level": level[sel],
                     "wrapped": bx[:, 2] > ww,
                 }
             )
