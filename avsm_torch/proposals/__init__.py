@@ -1,7 +1,7 @@
 """Region proposals from proto-objects, and their adapter for torchvision's two-stage detectors.
 
 - :class:`ProtoObjectProposer` (:mod:`.proposer`): boxes, scores and proto-object scales from a
-  model's grouping pyramid (regions of its across-scale sum on a finer level, ranked by contrast).
+  model's grouping pyramid (components of its finest levels, ranked by contrast, tightness and a vote).
 - :class:`AVSMProposalStage` (:mod:`.detector`): ``detector.rpn = AVSMProposalStage(model)``.
 """
 from .detector import AVSMProposalStage

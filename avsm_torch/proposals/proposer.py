@@ -3,38 +3,39 @@
 The model's output holds, per pyramid level k and channel c, the normalised grouping activity
 G_c^k = Σ_sub N(G^k_sub) (ALGORITHM.md §7); the saliency map is their across-scale sum at the
 collapse level (level 8, cells of 1/f^7 = 11.3 input pixels), too coarse to outline objects a few
-cells wide. The proposer builds the same across-scale sum on a finer *region level* m, chosen so
-that the image's short side has about ``region_cells`` cells (level 5, cells of 4 pixels, for a
-240-row frame), and reads proto-objects off it as connected regions:
+cells wide. On the finest levels the grouping activity traces each object's outline (a closed
+ring for a uniform object), so the proposer cuts those levels into regions and ranks their boxes:
 
-1. **Region maps.** Every level is resampled onto level m through the pyramid's exact coordinate
-   mapping (the continuous coordinate c of level k is c·f^(m-k) on level m, §2.2), with a tent
-   kernel whose width follows the scale ratio (bilinear when upsampling, area-like when
-   downsampling). Per channel F_c = Σ_k G_c^k resampled, divided by its maximum; the region maps
-   are the channel sum F = Σ_c F_c (rescaled to a maximum of 1) and, with ``channel_maps``, each
-   F_c: an object salient in one channel only stays separate from its neighbours there.
-2. **Regions at every contrast.** Each map is cut at ``n_thresholds`` levels spaced geometrically
-   from ``threshold_range[0]`` to ``threshold_range[1]`` (of its maximum); the 8-connected
-   components (label propagation in torch) are the candidates. A component cut at level t whose
-   own peak is p is kept when t / p lies in ``relative_range``: it is then one proto-object's
-   footprint cut at a fraction of its own height, whatever its absolute salience (dim objects
-   are cut at low levels, bright ones at high levels). Its box is its extent on the bilinear
-   iso-contour (an edge cell's edge lies where the value interpolated towards its outside
-   neighbour crosses t), enlarged about its centre by ``box_scale`` (the cut lies inside the
-   object's outline), in input pixels.
-3. **Score.** score = p_rel^``peak_power`` · c^``contrast_power``, with p_rel the component's
-   peak on F relative to the image's maximum and c = 1 − (mean of F on a ring of relative width
-   ``ring`` around the box) / (mean of F inside the box), clamped to [0, 1]: a whole object is a
-   salient plateau with low surround, a fragment of a larger object or a box covering two
-   objects has salient surround. Boxes that reach into the padding beyond the image (the coarse
-   levels overhang it) are measured on the map part inside.
+1. **Candidates.** For each of the finest ``levels`` levels, the candidate maps are the channel
+   sum Σ_c G_c^k and, with ``channel_maps``, each G_c^k (an object salient in one channel only
+   stays separate from its neighbours there), max-pooled by ``floor(short side / fine_cells)``
+   (a 240-row frame: level 1 by 2, its cells 2 pixels) and divided by their maxima. Each map is
+   cut at ``n_thresholds`` levels spaced geometrically over ``threshold_range``; every 8-connected
+   component (:func:`component_boxes`: row runs joined by hooking and pointer jumping) gives the
+   box of its cells, in input pixels. Boxes narrower or lower than ``min_size`` are dropped.
+2. **Evidence** of a box, the product of three factors in [0, 1], each with its exponent:
+   *inside*, the mean of the region map F inside the box, where F is the across-scale sum of
+   every level resampled onto the *region level* m (the level whose short side has about
+   ``region_cells`` cells) through the pyramid's exact coordinate mapping (the continuous
+   coordinate c of level k is c·f^(m-k) on level m, §2.2) with a tent kernel whose width follows
+   the scale ratio, scaled to a maximum of 1; *contrast*, 1 − (mean of F on a ring of relative
+   width ``ring`` around the box) / (mean inside), clamped to [0, 1]: a whole object is a salient
+   plateau with low surround, a fragment of a larger one has salient surround; *tightness*, per
+   side 1 − (mean of the finest level's channel sum on a strip just outside that side) / (mean on
+   the strip just inside), strips of ``tight_frac`` of the box's side, averaged over the four
+   sides: an object's outline ends at its box, a fragment's continues past the side where it was
+   cut. Boxes that reach into the padding beyond the image are measured on the map part inside.
+3. **Vote.** A box's score is Σ_j IoU_ij · evidence_j over the candidates j of its image that
+   overlap it by more than ``vote_iou`` (itself included): the box that many cuts of many levels
+   and channels agree on wins over the fragments each single cut produces. Scores are divided by
+   the image's largest.
 4. **NMS** at ``iou_threshold`` (across the seam for panoramas), then the first
    ``max_proposals``.
 
 Every tunable is a key of the zoo YAML's ``proposals:`` section; the defaults are the values the
 benchmark (``python tools/bench.py proposals``) chose on its tuning seeds.
 
-Equirectangular panoramas (``wrap=True``): the columns are circular. Regions see across the
+Equirectangular panoramas (``wrap=True``): the columns are circular. Components see across the
 0/2π seam, NMS measures overlap across it, and a box that crosses the seam is reported unwrapped:
 ``x1`` in [0, W) and ``x2`` > W (at most x1 + W), with ``wrapped`` True; :func:`split_wrapped_boxes`
 cuts such boxes into their two parts. Because of the ceiling in the level sizes the coarse levels
@@ -50,7 +51,7 @@ TorchScript-scriptable.
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Sequence, Tuple
 
 import torch
 import torch.nn.functional as F
@@ -61,21 +62,6 @@ from ..ops.kernels import DEFAULT_R0
 from ..proto.pyramid import HALF_OCTAVE, pyramid_sizes
 
 __all__ = ["ProtoObjectProposer", "split_wrapped_boxes", "connected_components", "component_boxes", "basins"]
-
-
-def _pad_hw(x: Tensor, wrap: bool, value: float) -> Tensor:
-    """Pad (B, C, h, w) by one cell: rows with ``value``, columns circularly if ``wrap``."""
-    if wrap:
-        x = torch.cat([x[..., -1:], x, x[..., :1]], dim=-1)
-        return F.pad(x, [0, 0, 1, 1], value=value)
-    return F.pad(x, [1, 1, 1, 1], value=value)
-
-
-def _max3x3(x: Tensor) -> Tensor:
-    """3×3 maximum of a (B, 1, h + 2, w + 2) padded map: (B, 1, h, w), as two separable passes
-    (several times faster than ``max_pool2d`` on small maps on the CPU)."""
-    r = torch.maximum(torch.maximum(x[..., :-2], x[..., 1:-1]), x[..., 2:])
-    return torch.maximum(torch.maximum(r[..., :-2, :], r[..., 1:-1, :]), r[..., 2:, :])
 
 
 def _run_roots(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor, Tensor]:
@@ -620,83 +606,6 @@ class ProtoObjectProposer(nn.Module):
         boxes = torch.stack([x1, y1, x2, y2], dim=1).to(maps.dtype) * cell
         return torch.div(mi, nm, rounding_mode="floor"), torch.remainder(mi, nm), boxes
 
-    def _label_boxes(self, s: Tensor, lab: Tensor, tt: Tensor) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
-        """Boxes of labelled regions of (P, h, w) planes ``s`` cut at per-cell levels ``tt``.
-
-        ``lab`` > 0 labels a region (labels unique within a plane). A region's box is its extent on
-        the bilinear iso-contour at its cut level (see :meth:`_edge`). Returns (plane, x1, y1, x2,
-        y2 in cells, peak, cut level) per region.
-        """
-        dev = s.device
-        dt = s.dtype
-        p, h, w = s.shape[0], s.shape[1], s.shape[2]
-        sel = lab > 0
-        if not bool(sel.any()):
-            z = torch.zeros(0, dtype=dt, device=dev)
-            return torch.zeros(0, dtype=torch.long, device=dev), z, z, z, z, z, z
-        gid = torch.arange(p, device=dev).view(-1, 1, 1) * (h * w + 1) + lab
-        uniq, inv = torch.unique(gid[sel], return_inverse=True)
-        k = uniq.shape[0]
-        plane = torch.div(uniq, h * w + 1, rounding_mode="floor")
-        vals = s[sel]
-        tcell = tt.expand(p, h, w)[sel]
-        yy = torch.arange(h, device=dev, dtype=dt).view(1, h, 1).expand(p, h, w)
-        xx = torch.arange(w, device=dev, dtype=dt).view(1, 1, w).expand(p, h, w)
-        px = xx[sel]
-        py = yy[sel]
-        sp = F.pad(s.unsqueeze(1), [0, 0, 1, 1], mode="replicate")
-        sp = torch.cat([sp[..., -1:], sp, sp[..., :1]], dim=-1) if self.wrap else F.pad(sp, [1, 1, 0, 0], mode="replicate")
-        sp = sp[:, 0]
-        left = sp[:, 1:-1, :-2][sel]
-        right = sp[:, 1:-1, 2:][sel]
-        up = sp[:, :-2, 1:-1][sel]
-        down = sp[:, 2:, 1:-1][sel]
-        x1c = self._edge(px, vals, left, tcell, True, w, self.wrap)
-        x2c = self._edge(px, vals, right, tcell, False, w, self.wrap)
-        y1c = self._edge(py, vals, up, tcell, True, h, False)
-        y2c = self._edge(py, vals, down, tcell, False, h, False)
-        if self.wrap:
-            # each region's columns are unwrapped after its largest circular gap
-            occ = torch.zeros(k, w, dtype=torch.bool, device=dev)
-            occ[inv, px.long()] = True
-            start = _arc_start(occ)
-            shift = (px.long() < start[inv]).to(dt) * float(w)
-            x1c = x1c + shift
-            x2c = x2c + shift
-        x1 = torch.full((k,), math.inf, dtype=dt, device=dev).scatter_reduce(0, inv, x1c, "amin")
-        x2 = torch.full((k,), -math.inf, dtype=dt, device=dev).scatter_reduce(0, inv, x2c, "amax")
-        y1 = torch.full((k,), math.inf, dtype=dt, device=dev).scatter_reduce(0, inv, y1c, "amin")
-        y2 = torch.full((k,), -math.inf, dtype=dt, device=dev).scatter_reduce(0, inv, y2c, "amax")
-        if self.wrap:
-            over = x1 >= float(w)
-            x1 = torch.where(over, x1 - float(w), x1)
-            x2 = torch.where(over, x2 - float(w), x2)
-        peak = torch.zeros(k, dtype=dt, device=dev).scatter_reduce(0, inv, vals, "amax", include_self=False)
-        cut = torch.zeros(k, dtype=dt, device=dev).scatter_reduce(0, inv, tcell, "amax", include_self=False)
-        return plane, x1, y1, x2, y2, peak, cut
-
-    @staticmethod
-    def _edge(pos: Tensor, val: Tensor, nb: Tensor, t: Tensor, low: bool, hi: int, wrap: bool) -> Tensor:
-        """Edge coordinate (cell units) of each component cell towards one neighbour.
-
-        A cell whose neighbour is also above ``t`` contributes its centre; one whose neighbour is
-        below contributes the threshold crossing between the two centres; at the map border
-        (without wrap) the border itself.
-        """
-        inside = nb > t
-        frac = (val - t) / torch.where(val > nb, val - nb, torch.ones_like(val))
-        frac = frac.clamp(0.0, 1.0)
-        centre = pos + 0.5
-        if low:
-            e = torch.where(inside, centre, pos + 0.5 - frac)
-            if not wrap:
-                e = torch.where(pos == 0, torch.zeros_like(e), e)
-        else:
-            e = torch.where(inside, centre, pos + 0.5 + frac)
-            if not wrap:
-                e = torch.where(pos == hi - 1, torch.full_like(e, float(hi)), e)
-        return e
-
     def _contrast(self, fmap: Tensor, b: Tensor, x1: Tensor, y1: Tensor, x2: Tensor, y2: Tensor, w_in: float, h_in: float) -> Tuple[Tensor, Tensor]:
         """(inside mean, 1 − ring mean / inside mean clamped to [0, 1]) of (B, h, w) ``fmap`` for
         boxes in cell units, both measured on the part of the map inside the image."""
@@ -724,14 +633,16 @@ class ProtoObjectProposer(nn.Module):
         inside = inner / ia.clamp(min=1e-6)
         ring = (outer - inner).clamp(min=0.0) / (oa - ia).clamp(min=1e-6)
         c = 1.0 - ring / inside.clamp(min=1e-12)
-        return inside, torch.where((oa - ia) > 1e-6, c, torch.ones_like(c)).clamp(0.0, 1.0)
+        # a box that fills the image has no surround to compare with: no contrast evidence
+        return inside, torch.where((oa - ia) > 1e-6, c, torch.zeros_like(c)).clamp(0.0, 1.0)
 
     def _tightness(self, fmap: Tensor, b: Tensor, x1: Tensor, y1: Tensor, x2: Tensor, y2: Tensor, w_in: float, h_in: float) -> Tensor:
         """How tightly boxes (cell units of (B, h, w) ``fmap``) enclose their activity, in [0, 1].
 
         Per side, a strip just inside the box and one just outside it (``tight_frac`` of the
         box's side wide, at least one cell) give 1 − outside mean / inside mean, clamped to [0, 1];
-        the score is the mean over the four sides. A whole object's outline ends at its box; a
+        the score is the mean over the sides whose outside strip reaches into the image (0 when
+        none does). A whole object's outline ends at its box; a
         fragment's continues beyond the side where it was cut.
         """
         bw = x2 - x1
@@ -753,17 +664,22 @@ class ProtoObjectProposer(nn.Module):
         ys1 = [y1, y1, y1, y1, y1, y1 - sh, y2 - sh, y2]
         ys2 = [y2, y2, y2, y2, y1 + sh, y1, y2, y2 + sh]
         means: List[Tensor] = []
+        areas: List[Tensor] = []
         for j in range(8):
             a1, a2 = xs1[j], xs2[j]
             c1, c2 = ys1[j], ys2[j]
             s = _box_sum(ii, b, a1, c1, a2, c2)
             area = (a2.clamp(0.0, w_lim) - a1.clamp(0.0, w_lim)) * (c2.clamp(0.0, h_in) - c1.clamp(0.0, h_in))
-            # a strip outside the map counts as empty surround
-            means.append(torch.where(area > 1e-6, s / area.clamp(min=1e-6), torch.zeros_like(s)))
+            means.append(s / area.clamp(min=1e-6))
+            areas.append(area)
         t = torch.zeros_like(x1)
+        n = torch.zeros_like(x1)
         for j in range(4):
-            t = t + (1.0 - means[2 * j + 1] / means[2 * j].clamp(min=1e-12)).clamp(0.0, 1.0)
-        return 0.25 * t
+            # a side on the image border has no outside strip: it says nothing either way
+            seen = (areas[2 * j + 1] > 1e-6).to(x1.dtype)
+            t = t + seen * (1.0 - means[2 * j + 1] / means[2 * j].clamp(min=1e-12)).clamp(0.0, 1.0)
+            n = n + seen
+        return t / n.clamp(min=1.0)
 
     def _vote(self, boxes: Tensor, base: Tensor, bidx: Tensor, bsz: int, width: float) -> Tensor:
         """Each candidate's score: Σ_j IoU_ij · base_j over the candidates j of its image with
