@@ -415,8 +415,12 @@ def _cc(a: torch.Tensor, b: torch.Tensor) -> float:
     return float(np.corrcoef(a.double().flatten().numpy(), b.double().flatten().numpy())[0, 1])
 
 
-@pytest.mark.parametrize("dtype", ["float16", "bfloat16"])
-@pytest.mark.parametrize("name", ["russell2014", "avsm1", "itti1998"])
+# each half type once per model family (the two core models share the precision code): the
+# CI budget is 20 minutes on 2 cores
+@pytest.mark.parametrize(
+    "name,dtype",
+    [("russell2014", "float16"), ("avsm1", "bfloat16"), ("itti1998", "float16"), ("itti1998", "bfloat16")],
+)
 def test_half_precision_computes_in_float32(name, dtype):
     half = avsm_torch.create_model(name, dtype=dtype)
     ref = avsm_torch.create_model(name)
