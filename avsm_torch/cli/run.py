@@ -143,8 +143,8 @@ def add_parser(subparsers: "argparse._SubParsersAction") -> argparse.ArgumentPar
     p.add_argument("--proposals", action="store_true", help="write proposals.jsonl: proto-object boxes per frame")
     p.add_argument("--compile", action="store_true",
                    help="run the core's pixel-local chains through torch.compile (needs a C++ compiler; compiles once "
-                        "on the first frame, 15-45 s, then about 20-40 %% less model time per frame: it pays off after "
-                        "roughly a hundred frames; same maps; falls back to eager with a warning)")
+                        "on the first frame, 15-45 s, then about 20-30 %% less model time per frame: it pays off after "
+                        "roughly 30-90 frames; same maps; falls back to eager with a warning)")
     p.set_defaults(func=run)
     return p
 
