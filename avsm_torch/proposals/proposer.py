@@ -606,13 +606,11 @@ class ProtoObjectProposer(nn.Module):
         boxes = torch.stack([x1, y1, x2, y2], dim=1).to(maps.dtype) * cell
         return torch.div(mi, nm, rounding_mode="floor"), torch.remainder(mi, nm), boxes
 
-    def _contrast(self, fmap: Tensor, b: Tensor, x1: Tensor, y1: Tensor, x2: Tensor, y2: Tensor, w_in: float, h_in: float) -> Tuple[Tensor, Tensor]:
-        """(inside mean, 1 − ring mean / inside mean clamped to [0, 1]) of (B, h, w) ``fmap`` for
-        boxes in cell units, both measured on the part of the map inside the image."""
-        bw = x2 - x1
-        bh = y2 - y1
+    def _box_integral(self, fmap: Tensor, x1: Tensor, x2: Tensor, w_in: float, h_in: float) -> Tuple[Tensor, Tensor, Tensor, float]:
+        """Integral image of (B, h, w) ``fmap`` cut to the image, with the boxes' x extents and the
+        width limit to clamp them to; on a circular map three copies side by side, the boxes
+        shifted into the middle one."""
         if self.wrap:
-            # a circular map: three copies side by side, boxes shifted into the middle one
             w = fmap.shape[2]
             fmap = torch.cat([fmap, fmap, fmap], dim=2)
             x1 = x1 + float(w)
@@ -621,7 +619,14 @@ class ProtoObjectProposer(nn.Module):
         else:
             w_lim = w_in
         ii = _integral(fmap)
-        ii = ii[:, : int(math.ceil(h_in)) + 1, : int(math.ceil(w_lim)) + 1]
+        return ii[:, : int(math.ceil(h_in)) + 1, : int(math.ceil(w_lim)) + 1], x1, x2, w_lim
+
+    def _contrast(self, fmap: Tensor, b: Tensor, x1: Tensor, y1: Tensor, x2: Tensor, y2: Tensor, w_in: float, h_in: float) -> Tuple[Tensor, Tensor]:
+        """(inside mean, 1 − ring mean / inside mean clamped to [0, 1]) of (B, h, w) ``fmap`` for
+        boxes in cell units, both measured on the part of the map inside the image."""
+        bw = x2 - x1
+        bh = y2 - y1
+        ii, x1, x2, w_lim = self._box_integral(fmap, x1, x2, w_in, h_in)
         inner = _box_sum(ii, b, x1, y1, x2, y2)
         ia = (x2.clamp(0.0, w_lim) - x1.clamp(0.0, w_lim)) * (y2.clamp(0.0, h_in) - y1.clamp(0.0, h_in))
         ox1 = x1 - self.ring * bw
@@ -647,16 +652,7 @@ class ProtoObjectProposer(nn.Module):
         """
         bw = x2 - x1
         bh = y2 - y1
-        if self.wrap:
-            w = fmap.shape[2]
-            fmap = torch.cat([fmap, fmap, fmap], dim=2)
-            x1 = x1 + float(w)
-            x2 = x2 + float(w)
-            w_lim = 3.0 * float(w)
-        else:
-            w_lim = w_in
-        ii = _integral(fmap)
-        ii = ii[:, : int(math.ceil(h_in)) + 1, : int(math.ceil(w_lim)) + 1]
+        ii, x1, x2, w_lim = self._box_integral(fmap, x1, x2, w_in, h_in)
         sw = (self.tight_frac * bw).clamp(min=1.0)
         sh = (self.tight_frac * bh).clamp(min=1.0)
         xs1 = [x1, x1 - sw, x2 - sw, x2, x1, x1, x1, x1]
