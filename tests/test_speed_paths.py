@@ -11,6 +11,7 @@ import torch.nn.functional as F
 import avsm_torch
 from avsm_torch.models import compile as compile_mod
 from avsm_torch.ops.conv import correlate2d
+from avsm_torch.ops.resize import MatlabResize, axis_matrix
 
 
 @pytest.mark.parametrize("groups", [1, 2])
@@ -24,6 +25,25 @@ def test_tiled_float64_correlation_equals_conv2d(groups):
         got = correlate2d(x, w, padding=6 if groups == 1 else 0, groups=groups, max_buffer_bytes=budget)
         assert got.shape == want.shape and got.is_contiguous()
         assert torch.allclose(got, want, rtol=0, atol=1e-13 * float(want.abs().max()))
+
+
+@pytest.mark.parametrize("size,scale", [((300, 700), (0.7071, 0.7071)), ((530, 90), (37 / 530, 1000 / 90))])
+def test_banded_resize_equals_the_dense_matrix(size, scale):
+    """Long axes go block by block through their input windows: the dense product's values,
+    with the mirror taps at both ends, when shrinking (antialiased) and when enlarging."""
+    g = torch.Generator().manual_seed(2)
+    x = torch.rand(2, 3, *size, generator=g, dtype=torch.float64)
+    out_h, out_w = (int(round(size[0] * scale[0] + 0.4999)), int(round(size[1] * scale[1] + 0.4999)))
+    a_h = axis_matrix(size[0], out_h, scale[0])
+    a_w = axis_matrix(size[1], out_w, scale[1])
+    want = (a_h @ x) @ a_w.t() if scale[0] <= scale[1] else a_h @ (x @ a_w.t())
+    r = MatlabResize()
+    r.band_block = 16  # many blocks, window edges everywhere
+    got = r.resize(x, out_h, out_w, scale[0], scale[1], "cubic")
+    assert max(size) >= r.banded_min
+    assert torch.allclose(got, want, rtol=0, atol=1e-14)
+    got32 = torch.jit.script(r).resize(x.float(), out_h, out_w, scale[0], scale[1], "cubic")
+    assert torch.allclose(got32.double(), want, rtol=0, atol=1e-5)
 
 
 def test_channels_last_float32_correlation_equals_conv2d():

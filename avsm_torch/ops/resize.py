@@ -4,7 +4,9 @@ The reference model resizes every pyramid level with MATLAB's ``imresize``: Keys
 (a = -0.5) widened by 1/s when shrinking (antialiasing), nearest-neighbour for the border-ownership
 cross-scale sums, weights normalised to sum 1, and a mirror boundary (ALGORITHM.md §2.2, App. A).
 ``torch.nn.functional.interpolate`` matches none of this, so each axis is a small float64 matrix
-(or, for the nearest kernel, an index vector) built once per (size, scale) and applied by matmul.
+(or, for the nearest kernel, an index vector) built once per (size, scale) and applied by matmul:
+whole on short axes, and on long ones block by block, each block of output samples times only the
+input columns its taps reach, so that the cost stays linear in the frame size up to 4K panoramas.
 
 Everything here is TorchScript-scriptable: the axis operators are computed with torch float64
 arithmetic on the host and cached per size, dtype and device by :class:`MatlabResize`.
@@ -24,6 +26,7 @@ __all__ = [
     "scaled_size",
     "axis_matrix",
     "axis_nearest_index",
+    "axis_blocks",
     "MatlabResize",
     "imresize",
     "resize_to",
@@ -33,6 +36,10 @@ __all__ = [
 KERNELS = ("cubic", "nearest")
 BOUNDARIES = ("mirror", "clamp")
 VARIANTS = ("matlab", "octave_native")
+#: Axis length from which :class:`MatlabResize` applies the taps instead of the dense matrix.
+BANDED_MIN = 256
+#: Output samples per block of the banded product.
+BAND_BLOCK = 128
 
 
 def scaled_size(n: int, scale: float) -> int:
@@ -126,6 +133,25 @@ def _axis_matrix(
     return a
 
 
+def axis_blocks(a: Tensor, block: int) -> List[List[int]]:
+    """Input window of every block of ``block`` consecutive rows of a resampling matrix ``a``
+    (n_out, n_in): per block [first, last + 1], the columns of the block's nonzero taps.
+
+    The taps of a row lie next to its source position, so a block's window is about
+    ``block / scale`` plus the kernel width wide, however long the axis is.
+    """
+    n_out = a.shape[0]
+    cols = torch.arange(a.shape[1], dtype=torch.int64)
+    nz = a != 0
+    first = torch.where(nz, cols, a.shape[1]).amin(dim=1)
+    last = torch.where(nz, cols, -1).amax(dim=1)
+    out: List[List[int]] = []
+    for r0 in range(0, n_out, block):
+        r1 = min(n_out, r0 + block)
+        out.append([int(first[r0:r1].min()), int(last[r0:r1].max()) + 1])
+    return out
+
+
 def axis_nearest_index(n_in: int, n_out: int, scale: float, boundary: str = "mirror") -> Tensor:
     """Source index (n_out,) int64 of the nearest-neighbour resize of one axis (0-based)."""
     a = _axis_matrix(n_in, n_out, scale, "nearest", False, boundary, "matlab")
@@ -153,7 +179,7 @@ class MatlabResize(nn.Module):
         torch.Size([1, 1, 8, 12])
     """
 
-    __annotations__ = {"_cache": Dict[str, Tensor]}
+    __annotations__ = {"_cache": Dict[str, Tensor], "_windows": Dict[str, List[List[int]]]}
 
     def __init__(self, boundary: str = "mirror", variant: str = "matlab", antialias: bool = True) -> None:
         super().__init__()
@@ -162,7 +188,11 @@ class MatlabResize(nn.Module):
         self.boundary = boundary
         self.variant = variant
         self.antialias = antialias
+        #: axes at least this long are resampled by their taps, shorter ones by a matrix product
+        self.banded_min = BANDED_MIN
+        self.band_block = BAND_BLOCK
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})
+        self._windows = torch.jit.annotate(Dict[str, List[List[int]]], {})
 
     def _matrix(self, n_in: int, n_out: int, scale: float, kernel: str, x: Tensor) -> Tensor:
         key = "m" + kernel + str(n_in) + "_" + str(n_out) + "_" + str(scale) + str(x.dtype) + str(x.device)
@@ -170,6 +200,34 @@ class MatlabResize(nn.Module):
             a = _axis_matrix(n_in, n_out, scale, kernel, self.antialias, self.boundary, self.variant)
             self._cache[key] = a.to(dtype=x.dtype, device=x.device)
         return self._cache[key]
+
+    def _resample_axis(self, x: Tensor, dim: int, n_out: int, scale: float, kernel: str) -> Tensor:
+        """Resample dimension ``dim`` (-2 or -1) of ``x`` to ``n_out`` by the axis matrix: one
+        product on short axes; on axes of at least ``banded_min`` samples, blocks of
+        ``band_block`` output samples each times its input window (:func:`axis_blocks`), so the
+        cost per output sample stays constant instead of growing with the axis length."""
+        n_in = x.shape[dim]
+        a = self._matrix(n_in, n_out, scale, kernel, x)
+        if n_in < self.banded_min:
+            if dim == -2:
+                return torch.matmul(a, x)
+            return torch.matmul(x, a.t())
+        key = "b" + kernel + str(n_in) + "_" + str(n_out) + "_" + str(scale)
+        if key not in self._windows:
+            self._windows[key] = axis_blocks(a.cpu(), self.band_block)
+        win = self._windows[key]
+        shape = list(x.shape)
+        shape[dim] = n_out
+        y = torch.empty(shape, dtype=x.dtype, device=x.device)
+        for b in range(len(win)):
+            r0 = b * self.band_block
+            r1 = min(n_out, r0 + self.band_block)
+            c0, c1 = win[b][0], win[b][1]
+            if dim == -2:
+                y[..., r0:r1, :] = torch.matmul(a[r0:r1, c0:c1], x[..., c0:c1, :])
+            else:
+                y[..., r0:r1] = torch.matmul(x[..., c0:c1], a[r0:r1, c0:c1].t())
+        return y
 
     def _index(self, n_in: int, n_out: int, scale: float, x: Tensor) -> Tensor:
         key = "i" + str(n_in) + "_" + str(n_out) + "_" + str(scale) + str(x.device)
@@ -191,14 +249,14 @@ class MatlabResize(nn.Module):
         # MATLAB resizes the axis with the smaller scale first (rows first on ties).
         if scale_h <= scale_w:
             if out_h != h or scale_h != 1.0:
-                x = torch.matmul(self._matrix(h, out_h, scale_h, kernel, x), x)
+                x = self._resample_axis(x, -2, out_h, scale_h, kernel)
             if out_w != w or scale_w != 1.0:
-                x = torch.matmul(x, self._matrix(w, out_w, scale_w, kernel, x).t())
+                x = self._resample_axis(x, -1, out_w, scale_w, kernel)
         else:
             if out_w != w or scale_w != 1.0:
-                x = torch.matmul(x, self._matrix(w, out_w, scale_w, kernel, x).t())
+                x = self._resample_axis(x, -1, out_w, scale_w, kernel)
             if out_h != h or scale_h != 1.0:
-                x = torch.matmul(self._matrix(h, out_h, scale_h, kernel, x), x)
+                x = self._resample_axis(x, -2, out_h, scale_h, kernel)
         return x
 
     @torch.jit.export
