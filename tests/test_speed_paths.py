@@ -46,6 +46,36 @@ def test_banded_resize_equals_the_dense_matrix(size, scale):
     assert torch.allclose(got32.double(), want, rtol=0, atol=1e-5)
 
 
+@pytest.mark.parametrize("centred", [True, False])
+def test_direct_dft_kernel_spectra_equal_the_fft(centred):
+    """Large grids take the kernel spectra by a direct DFT of the taps: the FFT's spectra."""
+    from avsm_torch.ops import spectral
+
+    g = torch.Generator().manual_seed(3)
+    k = torch.randn(5, 13, 19, generator=g, dtype=torch.float64)
+    fh, fw = 90, 75  # odd and even lengths, both smaller than 2**20 points: the FFT path
+    want = spectral.kernel_spectra(k, fh, fw, centred, torch.float64, spectral.DFT_MIN_POINTS)
+    got = spectral.kernel_spectra(k, fh, fw, centred, torch.float64, 1)
+    got32 = spectral.kernel_spectra(k, fh, fw, centred, torch.float32, 1)
+    assert got.dtype == torch.complex128 and got32.dtype == torch.complex64
+    peak = float(want.abs().max())
+    assert float((got - want).abs().max()) <= 1e-13 * peak
+    assert float((got32.to(torch.complex128) - want).abs().max()) <= 1e-6 * peak
+
+
+def test_model_with_direct_dft_spectra_equals_the_default(monkeypatch):
+    """The whole model with every kernel spectrum from the direct DFT (the arithmetic of the
+    first levels of 2K and 4K frames) gives the default maps in float64."""
+    from avsm_torch.ops import spectral
+
+    g = torch.Generator().manual_seed(4)
+    x = F.interpolate(torch.rand(1, 3, 9, 13, generator=g, dtype=torch.float64), size=(72, 100), mode="bilinear")
+    want = avsm_torch.create_model("russell2014", dtype="float64")(x).saliency
+    monkeypatch.setattr(spectral, "DFT_MIN_POINTS", 1)
+    got = avsm_torch.create_model("russell2014", dtype="float64")(x).saliency
+    assert float((got - want).abs().max()) <= 1e-10 * float(want.abs().max())
+
+
 def test_channels_last_float32_correlation_equals_conv2d():
     g = torch.Generator().manual_seed(1)
     x = torch.rand(9, 2, 70, 90, generator=g)

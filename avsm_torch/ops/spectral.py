@@ -10,6 +10,7 @@ Correlation (no flip) is the product with the conjugate kernel spectrum.
 """
 from __future__ import annotations
 
+import math
 from typing import Dict, Tuple
 
 import torch
@@ -17,13 +18,16 @@ from torch import Tensor, nn
 
 from ..precision import register_fixed
 
-__all__ = ["smooth_size", "irfft2", "SpectralCorrelator", "SPECTRUM_CACHE_BYTES", "keep_spectrum"]
+__all__ = ["smooth_size", "irfft2", "kernel_spectra", "SpectralCorrelator", "SPECTRUM_CACHE_BYTES", "keep_spectrum"]
 
 #: Bound on the kernel spectra one module keeps between calls (bytes). The spectra of a level
 #: are as large as its planes times the number of kernels (540 MB for the level bank at the
 #: first level of a 4K panorama): larger levels recompute theirs on every call (~10-20 % more
 #: transforms there) instead of holding gigabytes for the life of the model.
 SPECTRUM_CACHE_BYTES = 256 * 2**20
+#: Transform grids of at least this many points get their kernel spectra by a direct DFT
+#: (:func:`kernel_spectra`) instead of the FFT of the zero-padded kernel.
+DFT_MIN_POINTS = 2**20
 
 
 def keep_spectrum(cache: Dict[str, Tensor], key: str, spec: Tensor, budget: int = SPECTRUM_CACHE_BYTES) -> Tensor:
@@ -42,6 +46,51 @@ def irfft2(spec: Tensor, fh: int, fw: int) -> Tensor:
     measured), without the copies the 2-D real inverse makes of its input; 1.1-1.5x faster on
     the planes of 240×320 to 480×640 levels in float32, equal elsewhere."""
     return torch.fft.irfft(torch.fft.ifft(spec, dim=-2), n=fw, dim=-1)
+
+
+def _twiddles(n: int, length: int, first: int, half: bool, dtype: torch.dtype, device: torch.device) -> Tensor:
+    """exp(+2πi·d·f/length) for kernel offsets d = first .. first + n - 1 (rows) and frequencies
+    f = 0 .. length - 1 (or length//2 with ``half``), (n, F): the phase d·f is reduced modulo
+    ``length`` in integers, so every factor is exact to the last bit of float64."""
+    freqs = length // 2 + 1 if half else length
+    d = torch.arange(first, first + n, dtype=torch.int64).unsqueeze(1)
+    f = torch.arange(freqs, dtype=torch.int64).unsqueeze(0)
+    angle = torch.remainder(d * f, length).to(torch.float64) * (2.0 * math.pi / float(length))
+    return torch.polar(torch.ones_like(angle), angle).to(dtype=dtype, device=device)
+
+
+def kernel_spectra(kernels: Tensor, fh: int, fw: int, centred: bool, real: torch.dtype, dft_min_points: int) -> Tensor:
+    """conj(rfft2) of small kernels (N, kh, kw) embedded in an (fh, fw) grid, (N, fh, fw//2 + 1),
+    in the complex type of ``real`` (float32 or float64).
+
+    ``centred``: the kernel sits circularly on the origin (its centre tap at (0, 0)), as for
+    'same'-mode correlation; otherwise its first tap is at (0, 0).
+
+    Grids below ``dft_min_points`` (:data:`DFT_MIN_POINTS` in the modules) take the FFT of the
+    zero-padded kernel, one kernel at a time; their spectra are built once and cached. Larger
+    grids (the first levels of 2K and 4K panoramas) have spectra too large to keep, rebuilt on
+    every call, so there the DFT of the kh·kw taps is taken directly by two small matrix
+    products, K·E_w then E_h·(K·E_w): O(kh·fh·fw) work with no zero plane and no transform. Both
+    give the same spectrum up to rounding (1e-13 of the peak in float64); the size rule keeps each
+    frame size on one fixed arithmetic, and every frame below 1 MP on the FFT spectra as before.
+    """
+    cplx = torch.complex128 if real == torch.float64 else torch.complex64
+    kh, kw = int(kernels.shape[-2]), int(kernels.shape[-1])
+    k = kernels.to(dtype=real)
+    if fh * fw >= dft_min_points:
+        e_h = _twiddles(kh, fh, -(kh // 2) if centred else 0, False, cplx, kernels.device)  # (kh, fh)
+        e_w = _twiddles(kw, fw, -(kw // 2) if centred else 0, True, cplx, kernels.device)  # (kw, fw')
+        return torch.matmul(e_h.t(), torch.matmul(k.to(cplx), e_w))
+    spec = torch.empty(k.shape[0], fh, fw // 2 + 1, dtype=cplx, device=kernels.device)
+    plane = torch.zeros(fh, fw, dtype=real, device=kernels.device)
+    for c in range(k.shape[0]):  # one kernel at a time: no (N, fh, fw) transient
+        plane.zero_()
+        plane[:kh, :kw] = k[c]
+        if centred:
+            spec[c] = torch.conj(torch.fft.rfft2(torch.roll(plane, shifts=[-(kh // 2), -(kw // 2)], dims=[0, 1])))
+        else:
+            spec[c] = torch.conj(torch.fft.rfft2(plane))
+    return spec
 
 
 def smooth_size(n: int) -> int:
@@ -78,14 +127,15 @@ class SpectralCorrelator(nn.Module):
         register_fixed(self, "kernels", kernels)
         self.kh = int(kernels.shape[-2])
         self.kw = int(kernels.shape[-1])
+        self.dft_min_points = int(DFT_MIN_POINTS)
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})
 
     def _spectrum(self, fh: int, fw: int, x: Tensor) -> Tensor:
         key = str(fh) + "x" + str(fw) + str(x.dtype) + str(x.device)
         if key in self._cache:
             return self._cache[key]
-        k = self.kernels.to(device=x.device, dtype=torch.float64)
-        spec = torch.conj(torch.fft.rfft2(k, s=[fh, fw])).to(torch.complex64 if x.dtype != torch.float64 else torch.complex128)
+        cplx = torch.complex128 if x.dtype == torch.float64 else torch.complex64
+        spec = kernel_spectra(self.kernels.to(device=x.device), fh, fw, False, torch.float64, self.dft_min_points).to(cplx)
         return keep_spectrum(self._cache, key, spec)
 
     def _centred_spectrum(self, fh: int, fw: int, x: Tensor) -> Tensor:
@@ -93,13 +143,7 @@ class SpectralCorrelator(nn.Module):
         if key in self._cache:
             return self._cache[key]
         real = torch.float64 if x.dtype == torch.float64 else torch.float32
-        k = self.kernels.to(device=x.device, dtype=real)
-        spec = torch.empty(k.shape[0], fh, fw // 2 + 1, dtype=torch.complex128 if real == torch.float64 else torch.complex64, device=x.device)
-        plane = torch.zeros(fh, fw, dtype=real, device=x.device)
-        for c in range(k.shape[0]):  # one kernel at a time: no (C, fh, fw) transient
-            plane.zero_()
-            plane[: self.kh, : self.kw] = k[c]
-            spec[c] = torch.conj(torch.fft.rfft2(torch.roll(plane, shifts=[-(self.kh // 2), -(self.kw // 2)], dims=[0, 1])))
+        spec = kernel_spectra(self.kernels.to(device=x.device), fh, fw, True, real, self.dft_min_points)
         return keep_spectrum(self._cache, key, spec)
 
     @torch.jit.export

@@ -10,7 +10,7 @@ at 240×320 and 480×640, 1.5× at 960×1280; slower below ~40 pixels a side. In
 the gain is larger still. The result is the same correlation up to rounding (≈1e-16 of the peak
 in float64, ≈1e-7 in float32).
 
-Spectra are computed (one kernel at a time, in the input's precision) from the kernel buffer and cached per transform size, dtype and
+Spectra are computed (:func:`~avsm_torch.ops.spectral.kernel_spectra`, in the input's precision) from the kernel buffer and cached per transform size, dtype and
 device (up to :data:`~avsm_torch.ops.spectral.SPECTRUM_CACHE_BYTES` per module); transform lengths are 2·3·5-smooth. Work runs in chunks of items (and, on very large
 planes, of kernels) whose spectra stay under ``max_buffer_bytes``, so memory is O(pixels).
 """
@@ -22,7 +22,8 @@ import torch
 from torch import Tensor, nn
 
 from ..precision import register_fixed
-from .spectral import irfft2, keep_spectrum, smooth_size
+from . import spectral
+from .spectral import irfft2, kernel_spectra, keep_spectrum, smooth_size
 
 __all__ = ["SpectralBank", "SPECTRAL_BUFFER_BYTES"]
 
@@ -63,6 +64,7 @@ class SpectralBank(nn.Module):
         self.kh = int(kernels.shape[2])
         self.kw = int(kernels.shape[3])
         self.max_buffer_bytes = int(max_buffer_bytes)
+        self.dft_min_points = int(spectral.DFT_MIN_POINTS)
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})
 
     def _spectrum(self, fh: int, fw: int, centred: bool, x: Tensor) -> Tensor:
@@ -72,17 +74,8 @@ class SpectralBank(nn.Module):
         if key in self._cache:
             return self._cache[key]
         real = torch.float64 if x.dtype == torch.float64 else torch.float32
-        k = self.kernels.to(device=x.device, dtype=real)
-        spec = torch.empty(self.n_in, self.n_out, fh, fw // 2 + 1, dtype=torch.complex128 if real == torch.float64 else torch.complex64, device=x.device)
-        plane = torch.zeros(fh, fw, dtype=real, device=x.device)
-        for c in range(self.n_in):  # one kernel at a time: no (C, M, fh, fw) transient
-            for m in range(self.n_out):
-                plane.zero_()
-                plane[: self.kh, : self.kw] = k[c, m]
-                if centred:
-                    spec[c, m] = torch.conj(torch.fft.rfft2(torch.roll(plane, shifts=[-(self.kh // 2), -(self.kw // 2)], dims=[0, 1])))
-                else:
-                    spec[c, m] = torch.conj(torch.fft.rfft2(plane))
+        k = self.kernels.to(device=x.device).reshape(self.n_in * self.n_out, self.kh, self.kw)
+        spec = kernel_spectra(k, fh, fw, centred, real, self.dft_min_points).view(self.n_in, self.n_out, fh, fw // 2 + 1)
         return keep_spectrum(self._cache, key, spec)
 
     def forward(self, x: Tensor, mode: str = "same", out: Optional[Tensor] = None) -> Tensor:
