@@ -4,7 +4,8 @@
     python tools/bench_core.py --models russell2014 --sizes 480x640,960x1280 --dtype float64
     python tools/bench_core.py --baseline 21736d4 --baseline-max-mp 1.3   # old code beside the new
 
-For every model and frame size it prints ms/frame (median of a few calls after a warm-up),
+For every model and frame size it prints ms/frame (the fastest of a few calls after a warm-up:
+on a shared machine, noise only ever adds time; two calls from 1 MP, one from 2.5 MP),
 ms per megapixel, the peak resident memory of a fresh process that ran only that size, and, where
 ``../shared/reference/visual/manifest.json`` records ``octave_seconds`` for that size, the speed-up
 over the original MATLAB reference under GNU Octave. Each size runs in its own subprocess, so the
@@ -60,7 +61,7 @@ with torch.no_grad():
     ts = []
     for _ in range(repeats):
         t0 = time.perf_counter(); call(); ts.append(time.perf_counter() - t0)
-    out["seconds"] = statistics.median(ts)
+    out["seconds"] = min(ts)
     if shares_wanted:
         from collections import defaultdict
         from torch.profiler import ProfilerActivity, profile
@@ -87,7 +88,7 @@ def _image(h: int, w: int, device: str = "cpu", batch: int = 1):
 
 
 def time_model(model, x, repeats: int = 5, sync=None) -> float:
-    """Median seconds per call of ``model(x)`` (after one warm-up call)."""
+    """Seconds of the fastest of ``repeats`` calls of ``model(x)`` (after one warm-up call)."""
     import torch
 
     with torch.no_grad():
@@ -101,7 +102,7 @@ def time_model(model, x, repeats: int = 5, sync=None) -> float:
             if sync:
                 sync()
             times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+    return min(times)
 
 
 def _reference_seconds() -> Dict[Tuple[int, int], Tuple[str, float]]:
@@ -117,7 +118,7 @@ def measure(tree: Path, name: str, h: int, w: int, dtype: str, threads: int, com
             shares: bool = False, timeout: Optional[float] = None) -> Optional[dict]:
     """One size in a fresh subprocess on the package in ``tree``; None if it failed or timed out."""
     px = h * w
-    repeats = 5 if px <= 200_000 else 3 if px <= 1_000_000 else 1
+    repeats = 5 if px <= 200_000 else 3 if px <= 1_000_000 else 2 if px <= 2_500_000 else 1
     args = [sys.executable, "-c", WORKER, str(tree), name, str(h), str(w), dtype, str(threads), str(repeats),
             "1" if compile_ else "0", "1" if shares else "0"]
     try:
