@@ -67,7 +67,7 @@ proposals:                   # ProtoObjectProposer (avsm_torch/proposals/propose
   max_proposals: 100         # boxes per image after NMS
   iou_threshold: 0.5         # NMS overlap
   min_size: 6                # input pixels; narrower or lower boxes are dropped
-  levels: 4                  # candidates: components of the finest 4 grouping levels
+  levels: 5                  # candidates: components of the finest 5 grouping levels (tuning scenes, cluttered: R@100 0.809 -> 0.844, ABO 0.632 -> 0.646 against 4)
   fine_cells: 85             # a candidate level with a short side above this many cells is max-pooled by floor(short / 85)
   n_thresholds: 5            # cut levels per candidate map, geometric in threshold_range
   threshold_range: [0.06, 0.5]   # of the map's maximum
@@ -79,3 +79,4 @@ proposals:                   # ProtoObjectProposer (avsm_torch/proposals/propose
   inside_power: 1.0          # evidence = inside^inside_power * contrast^contrast_power * tightness^tight_power
   contrast_power: 1.0
   tight_power: 1.0
+  max_area: 0.3              # candidates covering more than this fraction of the frame are dropped (unions, the full frame); the scenes' largest object covers 0.15 of a 4:3 frame

@@ -238,6 +238,23 @@ def test_touching_blobs_give_one_box_each():
         assert float(iou.max()) >= 0.5
 
 
+def test_max_area_drops_frame_sized_candidates():
+    # a blob whose cuts cover about half of the frame: kept with max_area=1, dropped at 0.3,
+    # while a small blob beside it keeps its box either way
+    h, w = 240, 320
+    big, small = (160.0, 120.0, 45.0), (290.0, 30.0, 6.0)
+    sal, grp = analytic_outputs(h, w, [big, small])
+    frac = {}
+    for area in (1.0, 0.3):
+        out = ProtoObjectProposer(max_proposals=20, max_area=area).propose(sal, grp, [h, w])[0]
+        b = out["boxes"]
+        frac[area] = ((b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1]) / (h * w)).tolist()
+        near_small = box_iou(torch.tensor([[281.0, 21.0, 299.0, 39.0]], dtype=b.dtype), b)[0]
+        assert float(near_small.max()) >= 0.5
+    assert max(frac[1.0]) > 0.3
+    assert max(frac[0.3]) <= 0.3 + 1e-6
+
+
 def test_basins_climb_to_the_local_maxima():
     m = torch.zeros(1, 7, 9)
     m[0, 2, 2], m[0, 4, 6] = 3.0, 2.0
@@ -364,6 +381,8 @@ def test_image_size_must_match_the_maps(scenes):
         ProtoObjectProposer(tight_frac=0.0)
     with pytest.raises(ValueError, match="vote_iou"):
         ProtoObjectProposer(vote_iou=1.0)
+    with pytest.raises(ValueError, match="max_area"):
+        ProtoObjectProposer(max_area=0.0)
 
 
 def test_empty_maps_give_no_proposals(model):

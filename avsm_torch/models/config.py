@@ -325,6 +325,7 @@ PROPOSAL_ARGS: Tuple[Arg, ...] = (
     Arg("proposals.inside_power", "inside_power", _real(0.0)),
     Arg("proposals.contrast_power", "contrast_power", _real(0.0)),
     Arg("proposals.tight_power", "tight_power", _real(0.0)),
+    Arg("proposals.max_area", "max_area", _real(0.0, 1.0, lo_open=True)),
 )
 
 

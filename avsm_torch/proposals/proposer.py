@@ -382,6 +382,8 @@ class ProtoObjectProposer(nn.Module):
         vote_iou: a candidate's score sums the evidence of the candidates overlapping it by more
             than this IoU (weighted by the IoU).
         inside_power, contrast_power, tight_power: exponents of the evidence's three factors.
+        max_area: candidates covering more than this fraction of the frame's area are dropped
+            before the vote (they are unions of objects and background, not objects).
         factor: pyramid factor f (half-octave 0.7071 by default; 0.5 full-octave).
         collapse_level: pyramid level of the saliency map (8), to check the maps' sizes.
         wrap: equirectangular panorama (circular columns; see the module notes).
@@ -417,7 +419,7 @@ class ProtoObjectProposer(nn.Module):
         max_proposals: int = 100,
         iou_threshold: float = 0.5,
         min_size: float = 6.0,
-        levels: int = 4,
+        levels: int = 5,
         fine_cells: float = 85.0,
         n_thresholds: int = 5,
         threshold_range: Sequence[float] = (0.06, 0.5),
@@ -429,6 +431,7 @@ class ProtoObjectProposer(nn.Module):
         inside_power: float = 1.0,
         contrast_power: float = 1.0,
         tight_power: float = 1.0,
+        max_area: float = 0.3,
         factor: float = HALF_OCTAVE,
         collapse_level: int = 8,
         wrap: bool = False,
@@ -462,6 +465,8 @@ class ProtoObjectProposer(nn.Module):
             raise ValueError(
                 f"inside_power, contrast_power, tight_power: expected >= 0, got {inside_power}, {contrast_power}, {tight_power}"
             )
+        if not 0.0 < float(max_area) <= 1.0:
+            raise ValueError(f"max_area: expected a fraction of the frame in (0, 1], got {max_area}")
         if not 0.0 < float(factor) < 1.0:
             raise ValueError(f"factor: expected 0 < factor < 1, got {factor}")
         if int(collapse_level) < 1:
@@ -481,6 +486,7 @@ class ProtoObjectProposer(nn.Module):
         self.inside_power = float(inside_power)
         self.contrast_power = float(contrast_power)
         self.tight_power = float(tight_power)
+        self.max_area = float(max_area)
         self.factor = float(factor)
         self.collapse_level = int(collapse_level)
         self.wrap = bool(wrap)
@@ -765,6 +771,7 @@ class ProtoObjectProposer(nn.Module):
             x2 = boxes[:, 2].clamp(0.0, ww)
         boxes = torch.stack([x1, y1, x2, y2], dim=1)
         ok = ((x2 - x1) >= max(self.min_size, 1e-6)) & ((y2 - y1) >= max(self.min_size, 1e-6))
+        ok = ok & ((x2 - x1) * (y2 - y1) <= self.max_area * hh * ww)
         boxes, bidx, source, level = boxes[ok], bidx[ok], source[ok], level[ok]
         # evidence: centre-surround contrast on the region map, tightness on the finest level
         pix = self.factor ** (-m)  # input pixels per region-level cell
