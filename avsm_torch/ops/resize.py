@@ -36,9 +36,9 @@ __all__ = [
 KERNELS = ("cubic", "nearest")
 BOUNDARIES = ("mirror", "clamp")
 VARIANTS = ("matlab", "octave_native")
-#: Axis length from which :class:`MatlabResize` applies the taps instead of the dense matrix.
+#: Axis length from which :class:`MatlabResize` applies the axis matrix block by block.
 BANDED_MIN = 256
-#: Output samples per block of the banded product.
+#: Output samples per block of that product.
 BAND_BLOCK = 128
 
 
@@ -188,7 +188,7 @@ class MatlabResize(nn.Module):
         self.boundary = boundary
         self.variant = variant
         self.antialias = antialias
-        #: axes at least this long are resampled by their taps, shorter ones by a matrix product
+        #: axes at least this long are resampled block by block, shorter ones by one matrix product
         self.banded_min = BANDED_MIN
         self.band_block = BAND_BLOCK
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})
@@ -214,7 +214,9 @@ class MatlabResize(nn.Module):
             return torch.matmul(x, a.t())
         key = "b" + kernel + str(n_in) + "_" + str(n_out) + "_" + str(scale)
         if key not in self._windows:
-            self._windows[key] = axis_blocks(a.cpu(), self.band_block)
+            # from the float64 matrix: the windows then hold for every dtype sharing this key
+            host = _axis_matrix(n_in, n_out, scale, kernel, self.antialias, self.boundary, self.variant)
+            self._windows[key] = axis_blocks(host, self.band_block)
         win = self._windows[key]
         shape = list(x.shape)
         shape[dim] = n_out
