@@ -33,10 +33,21 @@ ROOT = Path(__file__).resolve().parents[1]
 SIZES = "128x256,240x320,256x512,480x640,512x1024,960x1280,960x1920,1920x3840"
 #: The last commit before the speed work (the first complete version), the default baseline.
 BASELINE = "21736d4"
+#: Each worker tunes glibc's allocator as its revision's own ``avsm`` command does at start
+#: (:func:`avsm_torch.pipeline.allocator.tune_allocator`, where that revision has it);
+#: ``--no-tune-allocator`` leaves glibc's defaults everywhere.
+TUNE_ALLOCATOR = True
 
 WORKER = r'''
 import json, resource, statistics, sys, time
 sys.path.insert(0, sys.argv[1])
+tuned = False
+if sys.argv[10] == "1":  # the allocator as that revision's own `avsm` command sets it, where it does
+    try:
+        from avsm_torch.pipeline.allocator import tune_allocator
+        tuned = bool(tune_allocator())
+    except ImportError:
+        pass
 import torch
 import avsm_torch
 name, h, w, dtype, threads, repeats, compile_ = sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5], int(sys.argv[6]), int(sys.argv[7]), sys.argv[8] == "1"
@@ -55,7 +66,7 @@ else:
     nxt = torch.roll(x, shifts=3, dims=-1)
     mics = torch.randn(1, 64, 4410, generator=g).to(dt)
     call = lambda: m(x, next_frame=nxt, mics=mics)
-out = {}
+out = {"tuned": tuned}
 with torch.no_grad():
     t0 = time.perf_counter(); call(); out["first_s"] = time.perf_counter() - t0
     ts = []
@@ -120,7 +131,7 @@ def measure(tree: Path, name: str, h: int, w: int, dtype: str, threads: int, com
     px = h * w
     repeats = 5 if px <= 200_000 else 3 if px <= 1_000_000 else 2 if px <= 2_500_000 else 1
     args = [sys.executable, "-c", WORKER, str(tree), name, str(h), str(w), dtype, str(threads), str(repeats),
-            "1" if compile_ else "0", "1" if shares else "0"]
+            "1" if compile_ else "0", "1" if shares else "0", "1" if TUNE_ALLOCATOR else "0"]
     try:
         res = subprocess.run(args, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -154,7 +165,8 @@ def report(models: List[str], sizes: List[Tuple[int, int]], dtype: str, threads:
         try:
             for name in models:
                 print(f"== {name}, {dtype}, CPU, {threads} threads"
-                      + (f"; baseline {baseline} up to {baseline_max_mp} MP" if baseline else "") + " ==")
+                      + (f"; baseline {baseline} up to {baseline_max_mp} MP" if baseline else "")
+                      + ("; glibc allocator tuned as each revision's `avsm` does" if TUNE_ALLOCATOR else "; glibc allocator defaults") + " ==")
                 head = f"{'size':>10} {'MP':>6} {'ms/frame':>10} {'ms/MP':>8} {'peak RSS':>9}"
                 if baseline:
                     head += f" {'baseline ms':>12} {'speed-up':>9}"
@@ -252,8 +264,12 @@ def run(threads: int = 2, argv: Optional[List[str]] = None) -> None:
     ap.add_argument("--baseline-max-mp", type=float, default=0.35, help="largest size (MP) the baseline runs at (default 0.35)")
     ap.add_argument("--compile", action=argparse.BooleanOptionalAction, default=True,
                     help="also time create_model(..., compile=True): compile time (first call) and steady state (default on)")
+    ap.add_argument("--tune-allocator", action=argparse.BooleanOptionalAction, default=True,
+                    help="tune glibc's allocator in each worker as that revision's `avsm` command does (default: on)")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds allowed per size and code version")
     a = ap.parse_args(argv if argv is not None else [])
+    global TUNE_ALLOCATOR
+    TUNE_ALLOCATOR = bool(a.tune_allocator)
     report([m for m in a.models.split(",") if m], _sizes(a.sizes), a.dtype, a.threads, a.baseline or None,
            a.baseline_max_mp, a.compile, a.timeout)
     gpu_report()
