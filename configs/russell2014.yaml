@@ -67,10 +67,10 @@ proposals:                   # ProtoObjectProposer (avsm_torch/proposals/propose
   max_proposals: 100         # boxes per image after NMS
   iou_threshold: 0.5         # NMS overlap
   min_size: 6                # input pixels; narrower or lower boxes are dropped
-  levels: 5                  # candidates: components of the finest 5 grouping levels (tuning scenes, cluttered: R@100 0.809 -> 0.844, ABO 0.632 -> 0.646 against 4)
+  levels: 4                  # candidates: components of the finest 4 grouping levels (tuning scenes, cluttered, with the enclosed regions and 5 cuts in [0.04, 0.5]: the same R@20 0.841 and R@100 0.920 as 5 levels, 15 % less time; without enclosed regions 5 levels were better)
   fine_cells: 85             # a candidate level with a short side above this many cells is max-pooled by floor(short / 85)
-  n_thresholds: 5            # cut levels per candidate map, geometric in threshold_range
-  threshold_range: [0.06, 0.5]   # of the map's maximum
+  n_thresholds: 4            # cut levels per candidate map, geometric in threshold_range (tuning scenes: R@5 0.534 -> 0.545, R@100 0.920 -> 0.932, ABO 0.701 -> 0.709 against 5)
+  threshold_range: [0.04, 0.5]   # of the map's maximum (tuning scenes, 5 levels: R@20 0.807 -> 0.841, R@100 0.886 -> 0.920 against [0.06, 0.5]; [0.03, 0.5] at 4 levels: R@20 0.818)
   channel_maps: true         # also cut each channel's map, not only their sum
   region_cells: 60           # contrast map: the level whose short side is closest to this many cells
   ring: 0.25                 # surround ring width of the contrast score, relative to the box side
@@ -80,3 +80,8 @@ proposals:                   # ProtoObjectProposer (avsm_torch/proposals/propose
   contrast_power: 1.0
   tight_power: 1.0
   max_area: 0.3              # candidates covering more than this fraction of the frame are dropped (unions, the full frame); the scenes' largest object covers 0.15 of a 4:3 frame
+  enclosed_grow: 3           # also the regions each cut encloses (complement components off the border), boxes grown by 3 cells (tuning scenes, cluttered, old cuts: candidate pool 0.898 -> 0.955; R@20 0.705 -> 0.784, R@100 0.818 -> 0.886, ABO 0.627 -> 0.680 against 0 = none; 2 cells: 0.727 / 0.864, 4: 0.761 / 0.864)
+  enclosed_cuts: 2           # the enclosed regions of the lowest 2 cuts per map (tuning scenes: the same R@20 0.807 and R@100 0.886 as all 5, 20 % less time; 1 cut: R@20 0.784)
+  enclosed_channels: true    # of each channel's map too (only the channel sum: R@20 0.807 -> 0.750, R@100 0.886 -> 0.864)
+  hollow_power: 1.0          # evidence *= (hollow_floor + (1 - hollow_floor) * hollowness)^hollow_power: an object's core is quiet, a texture patch's is not
+  hollow_floor: 0.1          # (tuning scenes, with the enclosed regions: R@5 0.489 -> 0.511, R@20 0.784 -> 0.807, ABO 0.680 -> 0.686 against hollow_power 0; floor 0: R@100 0.886 -> 0.841, floor 0.3: R@20 0.784)

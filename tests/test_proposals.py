@@ -238,6 +238,49 @@ def test_touching_blobs_give_one_box_each():
         assert float(iou.max()) >= 0.5
 
 
+def outline_outputs(h, w, rects, width=1.0):
+    """A grouping pyramid of rectangle *outlines* (what the fine levels show of uniform objects).
+
+    ``rects``: (x1, y1, x2, y2) in input pixels. Level k holds, for each rectangle at the exact
+    coordinates c·f^k, exp(-d² / 2·width²) of the distance d (level cells) to its outline; the
+    maximum over the rectangles. The saliency map is level 8's.
+    """
+    sizes = pyramid_sizes(h, w)
+    grouping = []
+    for k, (hk, wk) in enumerate(sizes):
+        s = F07**k
+        yy = torch.arange(hk, dtype=torch.float64).view(-1, 1) + 0.5
+        xx = torch.arange(wk, dtype=torch.float64).view(1, -1) + 0.5
+        g = torch.zeros(hk, wk, dtype=torch.float64)
+        for x1, y1, x2, y2 in rects:
+            x1, y1, x2, y2 = x1 * s, y1 * s, x2 * s, y2 * s
+            dx = torch.maximum(torch.maximum(x1 - xx, xx - x2), torch.zeros_like(xx))
+            dy = torch.maximum(torch.maximum(y1 - yy, yy - y2), torch.zeros_like(yy))
+            outside = torch.sqrt(dx**2 + dy**2)
+            inside = torch.minimum(torch.minimum(xx - x1, x2 - xx), torch.minimum(yy - y1, y2 - yy)).clamp(min=0.0)
+            d = torch.where(outside > 0, outside, inside)
+            g = torch.maximum(g, torch.exp(-(d**2) / (2 * width**2)))
+        grouping.append(g.view(1, 1, hk, wk))
+    return grouping[7].clone(), grouping
+
+
+def test_enclosed_regions_split_touching_outlines():
+    # two rectangles sharing an edge: their outlines form one component at every cut, so the cut
+    # components give only the union's box (IoU 0.42 with the smaller one); the regions the
+    # outlines enclose give each rectangle its own box
+    h, w = 240, 320
+    rects = [(80.0, 90.0, 150.0, 150.0), (150.0, 90.0, 200.0, 150.0)]
+    sal, grp = outline_outputs(h, w, rects, width=2.0)
+    truth = torch.tensor(rects, dtype=torch.float64)
+    best = {}
+    for grow in (0.0, 3.0):
+        out = ProtoObjectProposer(max_proposals=20, enclosed_grow=grow).propose(sal, grp, [h, w])[0]
+        best[grow] = box_iou(truth, out["boxes"]).max(dim=1).values
+    print(f"\n[enclosed] best IoU per rectangle: without {best[0.0].tolist()}, with {best[3.0].tolist()}")
+    assert float(best[0.0].min()) < 0.5
+    assert float(best[3.0].min()) >= 0.75
+
+
 def test_max_area_drops_frame_sized_candidates():
     # a blob whose cuts cover about half of the frame: kept with max_area=1, dropped at 0.3,
     # while a small blob beside it keeps its box either way
@@ -383,6 +426,8 @@ def test_image_size_must_match_the_maps(scenes):
         ProtoObjectProposer(vote_iou=1.0)
     with pytest.raises(ValueError, match="max_area"):
         ProtoObjectProposer(max_area=0.0)
+    with pytest.raises(ValueError, match="enclosed_grow"):
+        ProtoObjectProposer(enclosed_grow=-1.0)
 
 
 def test_empty_maps_give_no_proposals(model):

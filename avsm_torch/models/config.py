@@ -326,6 +326,11 @@ PROPOSAL_ARGS: Tuple[Arg, ...] = (
     Arg("proposals.contrast_power", "contrast_power", _real(0.0)),
     Arg("proposals.tight_power", "tight_power", _real(0.0)),
     Arg("proposals.max_area", "max_area", _real(0.0, 1.0, lo_open=True)),
+    Arg("proposals.enclosed_grow", "enclosed_grow", _real(0.0)),
+    Arg("proposals.enclosed_cuts", "enclosed_cuts", _integer(0)),
+    Arg("proposals.enclosed_channels", "enclosed_channels", _boolean),
+    Arg("proposals.hollow_power", "hollow_power", _real(0.0)),
+    Arg("proposals.hollow_floor", "hollow_floor", _real(0.0, 1.0, hi_open=True)),
 )
 
 

@@ -12,8 +12,14 @@ ring for a uniform object), so the proposer cuts those levels into regions and r
    (a 240-row frame: level 1 by 2, its cells 2 pixels) and divided by their maxima. Each map is
    cut at ``n_thresholds`` levels spaced geometrically over ``threshold_range``; every 8-connected
    component (:func:`component_boxes`: row runs joined by hooking and pointer jumping) gives the
-   box of its cells, in input pixels. Boxes narrower or lower than ``min_size`` are dropped.
-2. **Evidence** of a box, the product of three factors in [0, 1], each with its exponent:
+   box of its cells, in input pixels. So does every region a cut *encloses* (with
+   ``enclosed_grow`` > 0, on its lowest ``enclosed_cuts`` cuts): a component of the cut's
+   complement that touches no image border is the inside of an outline ring, one per object even
+   where touching objects share an edge (their outlines join into one component) and for dim
+   objects on a textured ground (a quiet hole in the ground's activity); its box grows by
+   ``enclosed_grow`` cells to take in the outline. Boxes narrower or lower than ``min_size`` are
+   dropped.
+2. **Evidence** of a box, the product of four factors in [0, 1], each with its exponent:
    *inside*, the mean of the region map F inside the box, where F is the across-scale sum of
    every level resampled onto the *region level* m (the level whose short side has about
    ``region_cells`` cells) through the pyramid's exact coordinate mapping (the continuous
@@ -24,7 +30,10 @@ ring for a uniform object), so the proposer cuts those levels into regions and r
    side 1 − (mean of the finest level's channel sum on a strip just outside that side) / (mean on
    the strip just inside), strips of ``tight_frac`` of the box's side, averaged over the four
    sides: an object's outline ends at its box, a fragment's continues past the side where it was
-   cut. Boxes that reach into the padding beyond the image are measured on the map part inside.
+   cut; *hollowness* (with ``hollow_power``), 1 − (mean of that map in the box's core, the box
+   less those inside strips) / (mean on the strips), lifted by ``hollow_floor``: a uniform
+   object is active along its outline only, a texture patch all over. Boxes that reach into the
+   padding beyond the image are measured on the map part inside.
 3. **Vote.** A box's score is Σ_j IoU_ij · evidence_j over the candidates j of its image that
    overlap it by more than ``vote_iou`` (itself included): the box that many cuts of many levels
    and channels agree on wins over the fragments each single cut produces. Scores are divided by
@@ -384,6 +393,16 @@ class ProtoObjectProposer(nn.Module):
         inside_power, contrast_power, tight_power: exponents of the evidence's three factors.
         max_area: candidates covering more than this fraction of the frame's area are dropped
             before the vote (they are unions of objects and background, not objects).
+        enclosed_grow: also take the regions each cut *encloses* (the components of its complement
+            that touch no image border: the interior of an outline ring, one per object even where
+            two objects touch and share an edge), their boxes grown by this many cells of their
+            level on every side (out to the outline's outer side); 0 leaves them out.
+        enclosed_cuts: the enclosed regions come from the lowest this many cuts of each map (0: none).
+        enclosed_channels: also from each channel's map, not only the channel sum.
+        hollow_power, hollow_floor: the evidence's fourth factor, (floor + (1 − floor)·hollowness)
+            ^ hollow_power, hollowness = 1 − (mean of the finest level's channel sum in the box's
+            core, the box less the tightness strips) / (mean on those strips), clamped to [0, 1]:
+            a uniform object is active along its outline, a texture patch all over.
         factor: pyramid factor f (half-octave 0.7071 by default; 0.5 full-octave).
         collapse_level: pyramid level of the saliency map (8), to check the maps' sizes.
         wrap: equirectangular panorama (circular columns; see the module notes).
@@ -419,10 +438,10 @@ class ProtoObjectProposer(nn.Module):
         max_proposals: int = 100,
         iou_threshold: float = 0.5,
         min_size: float = 6.0,
-        levels: int = 5,
+        levels: int = 4,
         fine_cells: float = 85.0,
-        n_thresholds: int = 5,
-        threshold_range: Sequence[float] = (0.06, 0.5),
+        n_thresholds: int = 4,
+        threshold_range: Sequence[float] = (0.04, 0.5),
         channel_maps: bool = True,
         region_cells: float = 60.0,
         ring: float = 0.25,
@@ -432,6 +451,11 @@ class ProtoObjectProposer(nn.Module):
         contrast_power: float = 1.0,
         tight_power: float = 1.0,
         max_area: float = 0.3,
+        enclosed_grow: float = 3.0,
+        enclosed_cuts: int = 2,
+        enclosed_channels: bool = True,
+        hollow_power: float = 1.0,
+        hollow_floor: float = 0.1,
         factor: float = HALF_OCTAVE,
         collapse_level: int = 8,
         wrap: bool = False,
@@ -467,6 +491,14 @@ class ProtoObjectProposer(nn.Module):
             )
         if not 0.0 < float(max_area) <= 1.0:
             raise ValueError(f"max_area: expected a fraction of the frame in (0, 1], got {max_area}")
+        if float(enclosed_grow) < 0.0:
+            raise ValueError(f"enclosed_grow: expected >= 0 cells (0: no enclosed regions), got {enclosed_grow}")
+        if int(enclosed_cuts) < 0:
+            raise ValueError(f"enclosed_cuts: expected an integer >= 0, got {enclosed_cuts}")
+        if float(hollow_power) < 0.0:
+            raise ValueError(f"hollow_power: expected >= 0, got {hollow_power}")
+        if not 0.0 <= float(hollow_floor) < 1.0:
+            raise ValueError(f"hollow_floor: expected a value in [0, 1), got {hollow_floor}")
         if not 0.0 < float(factor) < 1.0:
             raise ValueError(f"factor: expected 0 < factor < 1, got {factor}")
         if int(collapse_level) < 1:
@@ -487,6 +519,11 @@ class ProtoObjectProposer(nn.Module):
         self.contrast_power = float(contrast_power)
         self.tight_power = float(tight_power)
         self.max_area = float(max_area)
+        self.enclosed_grow = float(enclosed_grow)
+        self.enclosed_cuts = int(enclosed_cuts)
+        self.enclosed_channels = bool(enclosed_channels)
+        self.hollow_power = float(hollow_power)
+        self.hollow_floor = float(hollow_floor)
         self.factor = float(factor)
         self.collapse_level = int(collapse_level)
         self.wrap = bool(wrap)
@@ -606,7 +643,31 @@ class ProtoObjectProposer(nn.Module):
         nt = ts.shape[0]
         s = maps.reshape(b * nm, 1, h, w).expand(b * nm, nt, h, w).reshape(b * nm * nt, h, w)
         tt = ts.view(1, nt, 1, 1).expand(b * nm, nt, 1, 1).reshape(b * nm * nt, 1, 1)
-        plane, x1, y1, x2, y2, _ = component_boxes(s > tt, self.wrap)
+        above = s > tt
+        n_planes = above.shape[0]
+        holes = self.enclosed_grow > 0.0 and self.enclosed_cuts > 0
+        sel = torch.zeros(0, dtype=torch.long, device=maps.device)
+        if holes:
+            # the regions the outlines enclose: components of the complement of the lowest
+            # ``enclosed_cuts`` cuts (of the channel sum only, without ``enclosed_channels``)
+            pi = torch.arange(n_planes, device=maps.device)
+            use = torch.remainder(pi, nt) < self.enclosed_cuts
+            if not self.enclosed_channels:
+                use = use & (torch.remainder(torch.div(pi, nt, rounding_mode="floor"), nm) == 0)
+            sel = pi[use]
+            above = torch.cat([above, ~above[sel]], dim=0)
+        plane, x1, y1, x2, y2, _ = component_boxes(above, self.wrap)
+        if holes:
+            hole = plane >= n_planes
+            # an enclosed region touches no border row (and, without wrap, no border column)
+            inner = (y1 > 0.0) & (y2 < float(h))
+            if not self.wrap:
+                inner = inner & (x1 > 0.0) & (x2 < float(w))
+            keep = ~hole | inner
+            plane, x1, y1, x2, y2 = plane[keep], x1[keep], y1[keep], x2[keep], y2[keep]
+            d = (plane >= n_planes).to(x1.dtype) * self.enclosed_grow  # out to the outline's outer side
+            x1, y1, x2, y2 = x1 - d, y1 - d, x2 + d, y2 + d
+            plane = torch.where(plane >= n_planes, sel[(plane - n_planes).clamp(min=0)], plane)
         mi = torch.div(plane, nt, rounding_mode="floor")
         cell = float(self._pooling(g.shape[2], g.shape[3])) * self.factor ** (-k)  # input pixels per cell
         boxes = torch.stack([x1, y1, x2, y2], dim=1).to(maps.dtype) * cell
@@ -681,7 +742,18 @@ class ProtoObjectProposer(nn.Module):
             seen = (areas[2 * j + 1] > 1e-6).to(x1.dtype)
             t = t + seen * (1.0 - means[2 * j + 1] / means[2 * j].clamp(min=1e-12)).clamp(0.0, 1.0)
             n = n + seen
-        return t / n.clamp(min=1.0)
+        # hollowness: the core (the box less its inside strips) against the strips' band; a uniform
+        # object is active at its outline only, a texture patch all over
+        whole = _box_sum(ii, b, x1, y1, x2, y2)
+        whole_a = (x2.clamp(0.0, w_lim) - x1.clamp(0.0, w_lim)) * (y2.clamp(0.0, h_in) - y1.clamp(0.0, h_in))
+        cx1, cx2 = x1 + sw, torch.maximum(x2 - sw, x1 + sw)
+        cy1, cy2 = y1 + sh, torch.maximum(y2 - sh, y1 + sh)
+        core = _box_sum(ii, b, cx1, cy1, cx2, cy2)
+        core_a = (cx2.clamp(0.0, w_lim) - cx1.clamp(0.0, w_lim)) * (cy2.clamp(0.0, h_in) - cy1.clamp(0.0, h_in))
+        band = (whole - core).clamp(min=0.0) / (whole_a - core_a).clamp(min=1e-6)
+        hollow = 1.0 - (core / core_a.clamp(min=1e-6)) / band.clamp(min=1e-12)
+        hollow = torch.where(core_a > 1e-6, hollow, torch.zeros_like(hollow)).clamp(0.0, 1.0)
+        return t / n.clamp(min=1.0), hollow
 
     def _vote(self, boxes: Tensor, base: Tensor, bidx: Tensor, bsz: int, width: float) -> Tensor:
         """Each candidate's score: Σ_j IoU_ij · base_j over the candidates j of its image with
@@ -780,8 +852,10 @@ class ProtoObjectProposer(nn.Module):
         inside, contrast = self._contrast(total, bidx, cb[:, 0], cb[:, 1], cb[:, 2], cb[:, 3], min(float(wm), ww / pix), min(float(hm), hh / pix))
         tb = boxes / tight_cell
         th, tw = tight_map.shape[1], tight_map.shape[2]
-        tight = self._tightness(tight_map, bidx, tb[:, 0], tb[:, 1], tb[:, 2], tb[:, 3], min(float(tw), ww / tight_cell), min(float(th), hh / tight_cell))
+        tight, hollow = self._tightness(tight_map, bidx, tb[:, 0], tb[:, 1], tb[:, 2], tb[:, 3], min(float(tw), ww / tight_cell), min(float(th), hh / tight_cell))
         base = inside.clamp(0.0, 1.0).pow(self.inside_power) * contrast.pow(self.contrast_power) * tight.pow(self.tight_power)
+        if self.hollow_power > 0.0:
+            base = base * (self.hollow_floor + (1.0 - self.hollow_floor) * hollow).pow(self.hollow_power)
         scores = self._vote(boxes, base, bidx, bsz, ww)
         keep_ok = scores > 0
         boxes, scores, bidx, source, level = boxes[keep_ok], scores[keep_ok], bidx[keep_ok], source[keep_ok], level[keep_ok]
