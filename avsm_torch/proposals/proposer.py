@@ -708,7 +708,7 @@ class ProtoObjectProposer(nn.Module):
         # a box that fills the image has no surround to compare with: no contrast evidence
         return inside, torch.where((oa - ia) > 1e-6, c, torch.zeros_like(c)).clamp(0.0, 1.0)
 
-    def _tightness(self, fmap: Tensor, b: Tensor, x1: Tensor, y1: Tensor, x2: Tensor, y2: Tensor, w_in: float, h_in: float) -> Tensor:
+    def _tightness(self, fmap: Tensor, b: Tensor, x1: Tensor, y1: Tensor, x2: Tensor, y2: Tensor, w_in: float, h_in: float) -> Tuple[Tensor, Tensor]:
         """How tightly boxes (cell units of (B, h, w) ``fmap``) enclose their activity, in [0, 1].
 
         Per side, a strip just inside the box and one just outside it (``tight_frac`` of the
@@ -716,6 +716,11 @@ class ProtoObjectProposer(nn.Module):
         the score is the mean over the sides whose outside strip reaches into the image (0 when
         none does). A whole object's outline ends at its box; a
         fragment's continues beyond the side where it was cut.
+
+        Returns:
+            (tightness, hollowness) (K,) each: hollowness is 1 − (mean in the box's core, the box
+            less the inside strips) / (mean on the inside strips), clamped to [0, 1] (0 for a box
+            with no core).
         """
         bw = x2 - x1
         bh = y2 - y1
