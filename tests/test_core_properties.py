@@ -54,6 +54,53 @@ def test_kernel_check_values():
     assert kp[1].sum() == pytest.approx(18.1484, abs=1e-4) and km[1].sum() == pytest.approx(18.3983, abs=1e-4)
 
 
+def test_bessel_i0_is_correctly_rounded():
+    from avsm_torch.ops.kernels import _bessel_i0
+
+    # I0(1), I0(2) to 40 digits (Abramowitz & Stegun, Table 9.8; the power series), rounded once
+    assert _bessel_i0(1.0) == float("1.266065877752008335598244625214717537607")
+    assert _bessel_i0(2.0) == float("2.279585302336067267437204440811533353285")
+    assert _bessel_i0(0.0) == 1.0 and _bessel_i0(-3.5) == _bessel_i0(3.5)
+    xs = np.linspace(-8.5, 8.5, 171)  # the von Mises kernels' arguments rho - R0 lie in this range
+    ours = np.array([_bessel_i0(float(x)) for x in xs])
+    np.testing.assert_allclose(ours, np.i0(xs), rtol=4e-15, atol=0)  # numpy's (Cephes) is within a few ulp
+
+
+KERNEL_BITS = r"""
+import hashlib, math, sys
+import numpy as np
+from avsm_torch.ops.kernels import border_ownership_kernels, dog_kernel, gabor_kernel
+ks = [dog_kernel(), *border_ownership_kernels(tuple(math.radians(t) for t in (0, 45, 90, 135)))]
+ks += [gabor_kernel(math.radians(t), 4, 2.24, 0.5, p) for t in (0, 45, 90, 135) for p in ("even", "odd")]
+print(hashlib.sha256(b"".join(np.ascontiguousarray(k).tobytes() for k in ks)).hexdigest())
+"""
+
+
+def test_kernels_have_the_same_bits_without_numpy_simd():
+    """numpy dispatches exp/cos/sin/arctan2 to AVX-512 code where the CPU has it, which rounds
+    differently from libm; the kernels must not depend on it (one last-bit difference in the
+    side kernels flipped a tie of the synth_small reference case on an AVX-512 machine)."""
+    import os
+    import subprocess
+    import sys
+
+    try:  # numpy >= 2
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    except ImportError:
+        from numpy.core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+
+    found = [f for f in __cpu_dispatch__ if __cpu_features__.get(f)]
+    runs = []
+    for disable in ("", ",".join(found)):
+        env = dict(os.environ, NPY_DISABLE_CPU_FEATURES=disable)
+        if not disable:
+            env.pop("NPY_DISABLE_CPU_FEATURES")
+        res = subprocess.run([sys.executable, "-c", KERNEL_BITS], env=env, capture_output=True, text=True, timeout=120)
+        assert res.returncode == 0, res.stderr
+        runs.append(res.stdout.strip())
+    assert runs[0] == runs[1], f"kernel bits change when numpy's SIMD targets {found} are disabled"
+
+
 def test_pyramid_sizes_check_values():
     assert [s[0] for s in pyramid_sizes(512, 512)][1:] == [363, 257, 182, 129, 92, 66, 47, 34, 25]
     assert pyramid_sizes(1044, 1328)[7] == (94, 119)

@@ -7,6 +7,8 @@ cast once by the module that registers it as a buffer. All kernels are used in *
 from __future__ import annotations
 
 import math
+from fractions import Fraction
+from functools import lru_cache
 from typing import Tuple
 
 import numpy as np
@@ -33,10 +35,40 @@ def cs_sigmas(zero_cross_radius: float = 2.0, surround_ratio: float = 3.0) -> Tu
     return sigma_i, x * sigma_i
 
 
+def _libm(fn, *args: np.ndarray) -> np.ndarray:
+    """``fn`` (a :mod:`math` function) tap by tap, in float64.
+
+    numpy's own ``exp``/``cos``/``sin``/``arctan2`` run vectorised code chosen by the CPU (AVX-512
+    routines where the CPU has them, libm's elsewhere), which round some taps differently; kernels
+    built through libm have the same bits on every machine (a last-bit change in a kernel flips
+    the exact ties the reference cases are built from). Kernels have at most a few hundred taps,
+    built once.
+    """
+    return np.frompyfunc(fn, len(args), 1)(*args).astype(np.float64)
+
+
+@lru_cache(maxsize=None)
+def _bessel_i0(x: float) -> float:
+    """Modified Bessel function I₀(x), correctly rounded: its power series Σ_k ((x/2)^k / k!)² in
+    exact rational arithmetic (x is a binary fraction) until the remaining terms fall below 2⁻⁸⁰
+    of the sum. The same bits on every machine, unlike ``numpy.i0``, which calls numpy's
+    CPU-dispatched ``exp``. A kernel's taps take a few dozen distinct values (cached)."""
+    q = Fraction(x) ** 2 / 4
+    term = Fraction(1)
+    total = Fraction(1)
+    k = 0
+    # after k > q the terms shrink by at least q/k² < 1/2 per step, so the tail is below 2·term
+    while k <= q or term * 2**80 > total:
+        k += 1
+        term = term * q / (k * k)
+        total += term
+    return float(total)
+
+
 def _gauss(half: int, sigma: float) -> np.ndarray:
     ax = np.arange(-half, half + 1, dtype=np.float64)
     u, v = np.meshgrid(ax, ax, indexing="ij")
-    return np.exp(-(u * u + v * v) / (2.0 * sigma * sigma)) / (2.0 * math.pi * sigma * sigma)
+    return _libm(math.exp, -(u * u + v * v) / (2.0 * sigma * sigma)) / (2.0 * math.pi * sigma * sigma)
 
 
 def dog_kernel(
@@ -90,8 +122,8 @@ def gabor_kernel(
     )
     xi = x * c + y * s
     eta = -x * s + y * c
-    env = np.exp(-0.5 * (xi * xi / (sx * sx) + eta * eta / (sy * sy))) / (2.0 * math.pi * sx * sy)
-    carrier = np.cos(2.0 * math.pi * xi / wavelength) if phase == "even" else np.sin(2.0 * math.pi * xi / wavelength)
+    env = _libm(math.exp, -0.5 * (xi * xi / (sx * sx) + eta * eta / (sy * sy))) / (2.0 * math.pi * sx * sy)
+    carrier = _libm(math.cos if phase == "even" else math.sin, 2.0 * math.pi * xi / wavelength)
     g = env * carrier
     return g - g.mean()
 
@@ -101,8 +133,8 @@ def von_mises_kernel(beta: float, r0: float = DEFAULT_R0, kappa: float = DEFAULT
     ax = np.arange(-halfsize, halfsize + 1, dtype=np.float64)
     dy, dx = np.meshgrid(-ax, ax, indexing="ij")
     rho = np.sqrt(dx * dx + dy * dy)
-    phi = np.arctan2(dy, dx)  # atan2(0, 0) = 0 at the centre, kept on purpose
-    v = np.exp(kappa * np.cos(phi - beta)) / np.i0(rho - r0)
+    phi = _libm(math.atan2, dy, dx)  # atan2(0, 0) = 0 at the centre, kept on purpose
+    v = _libm(math.exp, kappa * _libm(math.cos, phi - beta)) / _libm(_bessel_i0, rho - r0)
     return v / v.max()
 
 
