@@ -297,7 +297,10 @@ def test_batched_stream_equals_one_frame_stream(model):
             vb = getattr(b, name)
             pairs = zip(va.values(), vb.values()) if isinstance(va, dict) else zip(va, vb) if isinstance(va, list) else [(va, vb)]
             for x, y in pairs:
-                assert x.shape == y.shape and torch.allclose(x, y, atol=1e-5), name
+                # float32: a batched convolution or FFT may round differently from a single one
+                # (oneDNN and MKL pick kernels by batch and CPU), so the bound follows the peak
+                tol = 1e-5 * max(1.0, float(y.abs().max())) if y.numel() else 0.0
+                assert x.shape == y.shape and torch.allclose(x, y, rtol=0, atol=tol), name
     with pytest.raises(ValueError, match="batch"):
         BatchedAVSMStream(model, batch=0)
 
