@@ -358,6 +358,24 @@ def test_component_boxes_match_opencv():
     assert component_boxes(torch.zeros(2, 4, 4, dtype=torch.bool))[0].shape[0] == 0
 
 
+
+def test_components_of_full_rows_and_single_rows():
+    # a run that fills a whole circular row still joins the rows above and below it
+    m = torch.ones(1, 5, 2, dtype=torch.bool)
+    for wrap in (False, True):
+        lab = connected_components(m, wrap=wrap)
+        assert (lab == 10).all()
+        plane, x1, y1, x2, y2, area = component_boxes(m, wrap=wrap)
+        assert plane.shape[0] == 1 and float(area[0]) == 10.0 and float(y2[0] - y1[0]) == 5.0
+    m = torch.zeros(2, 1, 7, dtype=torch.bool)  # one row: runs are the components
+    m[0, 0, 1:3] = True
+    m[0, 0, 5] = True
+    m[1, 0, 0] = True
+    m[1, 0, 6] = True
+    assert component_boxes(m)[0].tolist() == [0, 0, 1, 1]
+    assert component_boxes(m, wrap=True)[0].tolist() == [0, 0, 1]  # across the seam in one row
+
+
 # -- panoramas ----------------------------------------------------------------------------------
 
 

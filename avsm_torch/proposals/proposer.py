@@ -73,72 +73,74 @@ from ..proto.pyramid import HALF_OCTAVE, pyramid_sizes
 __all__ = ["ProtoObjectProposer", "split_wrapped_boxes", "connected_components", "component_boxes", "basins"]
 
 
-def _run_roots(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor, Tensor]:
+def _run_roots(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor]:
     """Row runs of a (B, h, w) boolean mask and their 8-connected components.
 
-    The runs are the nodes of a graph whose edges join runs that touch in adjacent rows (and,
-    with ``wrap``, across the seam); its components come from hooking and pointer jumping
-    (Shiloach–Vishkin): a few dozen vectorised passes over the runs, whatever the shapes.
+    The runs come from one pass over the mask, each row padded by an unset cell (its set/unset
+    transitions pair up as run start, run end + 1); a run's neighbours in the next row are the
+    runs overlapping its columns widened by one, a contiguous range of the sorted runs found by
+    binary search. The runs are the nodes of a graph whose edges join runs that touch in adjacent
+    rows (and, with ``wrap``, across the seam); its components come from hooking and pointer
+    jumping (Shiloach–Vishkin): a few dozen vectorised passes over the runs, whatever the shapes.
 
     Returns:
         (start (R,) flat index (over B·h·w) of each run's first cell, end (R,) flat index of its
-        last cell, root (R,) index of the smallest run of its component, run (B, h, w) the run
-        index of every masked cell); runs in flat order.
+        last cell, root (R,) index of the smallest run of its component); runs in flat order.
     """
     b, h, w = mask.shape[0], mask.shape[1], mask.shape[2]
     dev = mask.device
-    m = mask.to(torch.bool)
-    left = torch.zeros_like(m)
-    left[:, :, 1:] = m[:, :, :-1]
-    right = torch.zeros_like(m)
-    right[:, :, :-1] = m[:, :, 1:]
-    start = m & ~left  # a run starts at every masked cell whose left neighbour (same row, no wrap) is off
-    starts = torch.nonzero(start.reshape(-1)).squeeze(1)
-    ends = torch.nonzero((m & ~right).reshape(-1)).squeeze(1)
-    n_runs = starts.shape[0]
-    run = (torch.cumsum(start.reshape(-1).long(), dim=0) - 1).view(b, h, w)  # run index of every masked cell
+    wp = w + 1
+    pad = torch.zeros(b, h, wp, dtype=torch.bool, device=dev)
+    pad[:, :, :w] = mask.to(torch.bool)
+    flat = pad.reshape(-1)
+    prev = torch.zeros_like(flat)
+    prev[1:] = flat[:-1]
+    t = torch.nonzero(flat ^ prev).squeeze(1)
+    ps = t[0::2].contiguous()  # padded flat index of each run's first cell
+    pe = t[1::2] - 1  # and of its last
+    row = torch.div(ps, wp, rounding_mode="floor")  # row over the B·h rows
+    xs = ps - row * wp
+    xe = pe - row * wp
+    starts = row * w + xs
+    ends = row * w + xe
+    n_runs = ps.shape[0]
     if n_runs == 0:
-        return starts, ends, starts, run
+        return starts, ends, starts
+    ar = torch.arange(n_runs, device=dev)
     us: List[Tensor] = []
     vs: List[Tensor] = []
+    y = torch.remainder(row, h)
+    has_next = y < h - 1
+    base = (row + 1) * wp  # padded flat index of the next row's first cell
     if h > 1:
-        top = m[:, :-1]
-        bot = m[:, 1:]
-        if wrap:
-            bl = torch.roll(bot, 1, dims=2)  # (y+1, x-1)
-            br = torch.roll(bot, -1, dims=2)  # (y+1, x+1)
-            tl = torch.roll(top, 1, dims=2)
-            tr = torch.roll(top, -1, dims=2)
-        else:
-            z = torch.zeros_like(bot[:, :, :1])
-            bl = torch.cat([z, bot[:, :, :-1]], dim=2)
-            br = torch.cat([bot[:, :, 1:], z], dim=2)
-            tl = torch.cat([z, top[:, :, :-1]], dim=2)
-            tr = torch.cat([top[:, :, 1:], z], dim=2)
-        flat_run = run.reshape(-1)
-        # a cell (y, x) of the top rows and its neighbour (y + 1, x + dx): flat index + w + dx
-        contacts = [
-            top & bot & ~(tl & bl),  # one edge per stretch of vertical contact
-            top & bl & ~bot & ~tl,  # diagonal contacts that no vertical contact joins
-            top & br & ~bot & ~tr,
-        ]
-        offsets = [0, -1, 1]
-        for j in range(3):
-            e = contacts[j]
-            dx = offsets[j]
-            i = torch.nonzero(e.reshape(b, -1))
-            cell = i[:, 0] * (h * w) + i[:, 1]
-            x = torch.remainder(i[:, 1], w)
-            nb = cell + w + dx
-            if wrap:
-                nb = nb - x - dx + torch.remainder(x + dx, w)
-            us.append(flat_run[cell])
-            vs.append(flat_run[nb])
+        # the runs of the next row that end at or after column xs - 1 and start at or before xe + 1
+        lo = torch.searchsorted(pe, base + xs - 1)
+        hi = torch.searchsorted(ps, base + xe + 1, right=True) - 1
+        cnt = torch.where(has_next, (hi - lo + 1).clamp(min=0), torch.zeros_like(lo))
+        src = torch.repeat_interleave(ar, cnt)
+        first = torch.cumsum(cnt, dim=0) - cnt
+        k = torch.arange(src.shape[0], device=dev) - torch.repeat_interleave(first, cnt)
+        us.append(src)
+        vs.append(torch.repeat_interleave(lo, cnt) + k)
     if wrap and w > 1:
-        e = m[:, :, -1] & m[:, :, 0]  # runs that meet at the seam in one row
-        i = torch.nonzero(e.reshape(-1)).squeeze(1)
-        us.append(run[:, :, -1].reshape(-1)[i])
-        vs.append(run[:, :, 0].reshape(-1)[i])
+        last = n_runs - 1
+        # the run that ends at column w - 1 of the same row, for a run at column 0
+        j = torch.searchsorted(pe, row * wp + w - 1).clamp(max=last)
+        e = (xs == 0) & (pe[j] == row * wp + w - 1)
+        us.append(ar[e])
+        vs.append(j[e])
+        if h > 1:
+            # diagonals across the seam: column 0 to column w - 1 of the next row, and back
+            j = torch.searchsorted(pe, base + w - 1).clamp(max=last)
+            e = has_next & (xs == 0) & (pe[j] == base + w - 1)
+            us.append(ar[e])
+            vs.append(j[e])
+            j = torch.searchsorted(ps, base).clamp(max=last)
+            e = has_next & (xe == w - 1) & (ps[j] == base)
+            us.append(ar[e])
+            vs.append(j[e])
+    if len(us) == 0:
+        return starts, ends, ar
     u = torch.cat(us)
     v = torch.cat(vs)
     parent = torch.arange(n_runs, device=dev)
@@ -156,7 +158,7 @@ def _run_roots(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor, Tensor
             if bool(torch.equal(nxt, parent)):
                 break
             parent = nxt
-    return starts, ends, parent, run
+    return starts, ends, parent
 
 
 def connected_components(mask: Tensor, wrap: bool = False) -> Tensor:
@@ -175,12 +177,13 @@ def connected_components(mask: Tensor, wrap: bool = False) -> Tensor:
     b, h, w = mask.shape[0], mask.shape[1], mask.shape[2]
     m = mask.to(torch.bool)
     lab = torch.zeros(b * h * w, dtype=torch.long, device=mask.device)
-    starts, ends, root, run = _run_roots(m, wrap)
+    starts, ends, root = _run_roots(m, wrap)
     if starts.numel() == 0:
         return lab.view(b, h, w)
     big = torch.zeros_like(root).scatter_reduce(0, root, torch.remainder(ends, h * w), "amax", include_self=False)
     cells = torch.nonzero(m.reshape(-1)).squeeze(1)
-    return lab.index_put((cells,), big[root[run.reshape(-1)[cells]]] + 1).view(b, h, w)
+    run = torch.searchsorted(starts, cells, right=True) - 1  # the run of every set cell
+    return lab.index_put((cells,), big[root[run]] + 1).view(b, h, w)
 
 
 def component_boxes(mask: Tensor, wrap: bool = False) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
@@ -197,7 +200,7 @@ def component_boxes(mask: Tensor, wrap: bool = False) -> Tuple[Tensor, Tensor, T
     """
     b, h, w = mask.shape[0], mask.shape[1], mask.shape[2]
     dev = mask.device
-    starts, ends, root, _ = _run_roots(mask, wrap)
+    starts, ends, root = _run_roots(mask, wrap)
     if starts.numel() == 0:
         z = torch.zeros(0, dtype=torch.float32, device=dev)
         return torch.zeros(0, dtype=torch.long, device=dev), z, z, z, z, z
@@ -628,16 +631,14 @@ class ProtoObjectProposer(nn.Module):
         mx = maps.amax(dim=(2, 3), keepdim=True)
         return maps / torch.where(mx > 0, mx, torch.ones_like(mx))
 
-    def _level_candidates(self, g: Tensor, k: int) -> Tuple[Tensor, Tensor, Tensor]:
-        """Boxes of the connected components of one level's candidate maps at every cut level.
-
-        Args:
-            g: (B, C, h, w) activity of 0-based pyramid level ``k``.
+    def _cut_planes(self, maps: Tensor) -> Tuple[Tensor, Tensor, Tensor]:
+        """The cuts of one level's (B, M, h, w) candidate maps and, with the enclosed regions, the
+        complements of their lowest ``enclosed_cuts`` cuts.
 
         Returns:
-            (image index (N,), map index (N,), boxes (N, 4) xyxy in input pixels, unclipped).
+            (planes (P, h, w) bool; cut (P,) int64, the index b·M·nt + map·nt + cut of the cut each
+            plane comes from; hole (P,) bool, True for a complement).
         """
-        maps = self._level_maps(g)
         b, nm, h, w = maps.shape[0], maps.shape[1], maps.shape[2], maps.shape[3]
         ts = self._thresholds(maps.dtype, maps.device)
         nt = ts.shape[0]
@@ -645,33 +646,88 @@ class ProtoObjectProposer(nn.Module):
         tt = ts.view(1, nt, 1, 1).expand(b * nm, nt, 1, 1).reshape(b * nm * nt, 1, 1)
         above = s > tt
         n_planes = above.shape[0]
-        holes = self.enclosed_grow > 0.0 and self.enclosed_cuts > 0
-        sel = torch.zeros(0, dtype=torch.long, device=maps.device)
-        if holes:
+        cut = torch.arange(n_planes, device=maps.device)
+        hole = torch.zeros(n_planes, dtype=torch.bool, device=maps.device)
+        if self.enclosed_grow > 0.0 and self.enclosed_cuts > 0:
             # the regions the outlines enclose: components of the complement of the lowest
             # ``enclosed_cuts`` cuts (of the channel sum only, without ``enclosed_channels``)
-            pi = torch.arange(n_planes, device=maps.device)
-            use = torch.remainder(pi, nt) < self.enclosed_cuts
+            use = torch.remainder(cut, nt) < self.enclosed_cuts
             if not self.enclosed_channels:
-                use = use & (torch.remainder(torch.div(pi, nt, rounding_mode="floor"), nm) == 0)
-            sel = pi[use]
+                use = use & (torch.remainder(torch.div(cut, nt, rounding_mode="floor"), nm) == 0)
+            sel = cut[use]
             above = torch.cat([above, ~above[sel]], dim=0)
-        plane, x1, y1, x2, y2, _ = component_boxes(above, self.wrap)
-        if holes:
-            hole = plane >= n_planes
-            # an enclosed region touches no border row (and, without wrap, no border column)
-            inner = (y1 > 0.0) & (y2 < float(h))
+            cut = torch.cat([cut, sel])
+            hole = torch.cat([hole, torch.ones_like(sel, dtype=torch.bool)])
+        return above, cut, hole
+
+    def _candidates(self, maps: List[Tensor], ks: List[int], cells: List[float]) -> Tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Boxes of the connected components of the candidate maps of some levels at every cut level.
+
+        Args:
+            maps: per level, its (B, M, h, w) candidate maps (:meth:`_level_maps`).
+            ks: the levels' 0-based pyramid indices.
+            cells: the levels' input pixels per cell.
+
+        Returns:
+            (image index (N,), map index (N,), level (N,), boxes (N, 4) xyxy in input pixels,
+            unclipped). Without wrap the planes of all levels are labelled in one pass, each level's
+            planes zero-padded to the largest level (padding joins nothing); with wrap level by level
+            (each level's columns are circular at its own width).
+        """
+        dev = maps[0].device
+        nm = maps[0].shape[1]
+        nt = self._thresholds(maps[0].dtype, dev).shape[0]
+        planes: List[Tensor] = []
+        cuts: List[Tensor] = []
+        holes: List[Tensor] = []
+        metas: List[Tensor] = []  # per plane: level index, h, w, cell
+        for j in range(len(maps)):
+            ab, cut, hole = self._cut_planes(maps[j])
+            planes.append(ab)
+            cuts.append(cut)
+            holes.append(hole)
+            meta = torch.tensor([float(ks[j]), float(ab.shape[1]), float(ab.shape[2]), cells[j]], dtype=maps[j].dtype, device=dev)
+            metas.append(meta.view(1, 4).expand(ab.shape[0], 4))
+        cut_all = torch.cat(cuts)
+        hole_all = torch.cat(holes)
+        meta_all = torch.cat(metas, dim=0)
+        if self.wrap or len(planes) == 1:
+            ps: List[Tensor] = []
+            bx: List[Tensor] = []
+            off = 0
+            for j in range(len(planes)):
+                pl, a1, b1, a2, b2, _ = component_boxes(planes[j], self.wrap)
+                ps.append(pl + off)
+                bx.append(torch.stack([a1, b1, a2, b2], dim=1))
+                off += planes[j].shape[0]
+            plane = torch.cat(ps)
+            box = torch.cat(bx, dim=0)
+        else:
+            hmax = max([p.shape[1] for p in planes])
+            wmax = max([p.shape[2] for p in planes])
+            big = torch.zeros(cut_all.shape[0], hmax, wmax, dtype=torch.bool, device=dev)
+            off = 0
+            for j in range(len(planes)):
+                n = planes[j].shape[0]
+                big[off : off + n, : planes[j].shape[1], : planes[j].shape[2]] = planes[j]
+                off += n
+            plane, a1, b1, a2, b2, _ = component_boxes(big, False)
+            box = torch.stack([a1, b1, a2, b2], dim=1)
+        box = box.to(meta_all.dtype)
+        meta = meta_all[plane]
+        hole = hole_all[plane]
+        if self.enclosed_grow > 0.0 and self.enclosed_cuts > 0:
+            # an enclosed region touches no border row (and, without wrap, no border column) of its level
+            inner = (box[:, 1] > 0.0) & (box[:, 3] < meta[:, 1])
             if not self.wrap:
-                inner = inner & (x1 > 0.0) & (x2 < float(w))
+                inner = inner & (box[:, 0] > 0.0) & (box[:, 2] < meta[:, 2])
             keep = ~hole | inner
-            plane, x1, y1, x2, y2 = plane[keep], x1[keep], y1[keep], x2[keep], y2[keep]
-            d = (plane >= n_planes).to(x1.dtype) * self.enclosed_grow  # out to the outline's outer side
-            x1, y1, x2, y2 = x1 - d, y1 - d, x2 + d, y2 + d
-            plane = torch.where(plane >= n_planes, sel[(plane - n_planes).clamp(min=0)], plane)
-        mi = torch.div(plane, nt, rounding_mode="floor")
-        cell = float(self._pooling(g.shape[2], g.shape[3])) * self.factor ** (-k)  # input pixels per cell
-        boxes = torch.stack([x1, y1, x2, y2], dim=1).to(maps.dtype) * cell
-        return torch.div(mi, nm, rounding_mode="floor"), torch.remainder(mi, nm), boxes
+            plane, box, meta, hole = plane[keep], box[keep], meta[keep], hole[keep]
+            d = hole.to(box.dtype) * self.enclosed_grow  # out to the outline's outer side
+            box = box + torch.stack([-d, -d, d, d], dim=1)
+        mi = torch.div(cut_all[plane], nt, rounding_mode="floor")
+        boxes = box * meta[:, 3:4]
+        return torch.div(mi, nm, rounding_mode="floor"), torch.remainder(mi, nm), meta[:, 0].long(), boxes
 
     def _box_integral(self, fmap: Tensor, x1: Tensor, x2: Tensor, w_in: float, h_in: float) -> Tuple[Tensor, Tensor, Tensor, float]:
         """Integral image of (B, h, w) ``fmap`` cut to the image, with the boxes' x extents and the
@@ -768,18 +824,17 @@ class ProtoObjectProposer(nn.Module):
             sel = torch.nonzero(bidx == i).squeeze(1)
             if sel.numel() == 0:
                 continue
-            # identical boxes (the same cut at several levels) have the same evidence: vote once,
-            # with their multiplicity
-            bx, inv, cnt = torch.unique(boxes[sel], dim=0, return_inverse=True, return_counts=True)
-            ev = torch.zeros(bx.shape[0], dtype=base.dtype, device=base.device).scatter_reduce(0, inv, base[sel], "amax", include_self=False)
+            bx = boxes[sel]
+            ev = base[sel]
             iou = box_iou(bx, bx)
             if self.wrap:
                 sh = torch.tensor([width, 0.0, width, 0.0], dtype=bx.dtype, device=bx.device)
                 iou = torch.maximum(iou, torch.maximum(box_iou(bx, bx + sh), box_iou(bx, bx - sh)))
+            # identical boxes (the same cut at several levels) each vote: the multiplicity counts
             wgt = torch.where(iou > self.vote_iou, iou, torch.zeros_like(iou))
-            v = torch.mv(wgt, ev * cnt.to(ev.dtype))
+            v = torch.mv(wgt, ev)
             mx = v.max()
-            out[sel] = (v / torch.where(mx > 0, mx, torch.ones_like(mx)))[inv]
+            out[sel] = v / torch.where(mx > 0, mx, torch.ones_like(mx))
         return out
 
     # ------------------------------------------------------------------- main
@@ -805,14 +860,21 @@ class ProtoObjectProposer(nn.Module):
             if self.wrap:
                 wm = self._seam_columns(ww, m, wm)
             total = self.region_maps(grouping, m, hm, wm, dt).sum(dim=1)
+            lmaps: List[Tensor] = []
+            ks: List[int] = []
+            cells: List[float] = []
             for k in range(min(self.levels, len(grouping))):
-                bi, so, bx = self._level_candidates(grouping[k].to(dt), k)
-                bidxs.append(bi)
-                sources.append(so)
-                lvls.append(torch.full_like(bi, k))
-                cands.append(bx)
+                g = grouping[k].to(dt)
+                lmaps.append(self._level_maps(g))
+                ks.append(k)
+                cells.append(float(self._pooling(g.shape[2], g.shape[3])) * self.factor ** (-k))  # input pixels per cell
+            bi, so, lv, bx = self._candidates(lmaps, ks, cells)
+            bidxs.append(bi)
+            sources.append(so)
+            lvls.append(lv)
+            cands.append(bx)
             g0 = grouping[0].to(dt)
-            tight_map = self._level_maps(g0)[:, 0]
+            tight_map = lmaps[0][:, 0]  # the finest level's channel sum (pooled, divided by its maximum)
             tight_cell = float(self._pooling(g0.shape[2], g0.shape[3]))
         else:
             m = self.collapse_level - 1
@@ -820,10 +882,10 @@ class ProtoObjectProposer(nn.Module):
             if self.wrap:
                 sal = sal[..., : self._seam_columns(ww, m, sal.shape[-1])]
             sal = sal - sal.amin(dim=(2, 3), keepdim=True)
-            bi, so, bx = self._level_candidates(sal, m)
+            bi, so, lv, bx = self._candidates([self._level_maps(sal)], [m], [float(self._pooling(sal.shape[2], sal.shape[3])) * self.factor ** (-m)])
             bidxs.append(bi)
             sources.append(so)
-            lvls.append(torch.full_like(bi, m))
+            lvls.append(lv)
             cands.append(bx)
             total = sal[:, 0]
             tight_map = total
