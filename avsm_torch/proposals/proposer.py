@@ -351,12 +351,12 @@ def _integral_at(ii: Tensor, b: Tensor, x: Tensor, y: Tensor) -> Tensor:
     y0 = torch.floor(y).clamp(max=float(h - 1))
     fx = x - x0
     fy = y - y0
-    ix = x0.long()
-    iy = y0.long()
-    a = ii[b, iy, ix]
-    c = ii[b, iy, ix + 1]
-    d = ii[b, iy + 1, ix]
-    e = ii[b, iy + 1, ix + 1]
+    flat = ii.reshape(-1)
+    i = (b * (h + 1) + y0.long()) * (w + 1) + x0.long()  # flat index of the corner's node
+    a = flat[i]
+    c = flat[i + 1]
+    d = flat[i + (w + 1)]
+    e = flat[i + (w + 2)]
     return (a * (1 - fx) + c * fx) * (1 - fy) + (d * (1 - fx) + e * fx) * fy
 
 
@@ -750,14 +750,15 @@ class ProtoObjectProposer(nn.Module):
         bw = x2 - x1
         bh = y2 - y1
         ii, x1, x2, w_lim = self._box_integral(fmap, x1, x2, w_in, h_in)
-        inner = _box_sum(ii, b, x1, y1, x2, y2)
-        ia = (x2.clamp(0.0, w_lim) - x1.clamp(0.0, w_lim)) * (y2.clamp(0.0, h_in) - y1.clamp(0.0, h_in))
-        ox1 = x1 - self.ring * bw
-        ox2 = x2 + self.ring * bw
-        oy1 = y1 - self.ring * bh
-        oy2 = y2 + self.ring * bh
-        outer = _box_sum(ii, b, ox1, oy1, ox2, oy2)
-        oa = (ox2.clamp(0.0, w_lim) - ox1.clamp(0.0, w_lim)) * (oy2.clamp(0.0, h_in) - oy1.clamp(0.0, h_in))
+        n_box = x1.shape[0]
+        xs1 = torch.cat([x1, x1 - self.ring * bw])
+        xs2 = torch.cat([x2, x2 + self.ring * bw])
+        ys1 = torch.cat([y1, y1 - self.ring * bh])
+        ys2 = torch.cat([y2, y2 + self.ring * bh])
+        sums = _box_sum(ii, b.repeat(2), xs1, ys1, xs2, ys2).view(2, n_box)
+        areas = ((xs2.clamp(0.0, w_lim) - xs1.clamp(0.0, w_lim)) * (ys2.clamp(0.0, h_in) - ys1.clamp(0.0, h_in))).view(2, n_box)
+        inner, outer = sums[0], sums[1]
+        ia, oa = areas[0], areas[1]
         inside = inner / ia.clamp(min=1e-6)
         ring = (outer - inner).clamp(min=0.0) / (oa - ia).clamp(min=1e-6)
         c = 1.0 - ring / inside.clamp(min=1e-12)
@@ -783,34 +784,26 @@ class ProtoObjectProposer(nn.Module):
         ii, x1, x2, w_lim = self._box_integral(fmap, x1, x2, w_in, h_in)
         sw = (self.tight_frac * bw).clamp(min=1.0)
         sh = (self.tight_frac * bh).clamp(min=1.0)
-        xs1 = [x1, x1 - sw, x2 - sw, x2, x1, x1, x1, x1]
-        xs2 = [x1 + sw, x1, x2, x2 + sw, x2, x2, x2, x2]
-        ys1 = [y1, y1, y1, y1, y1, y1 - sh, y2 - sh, y2]
-        ys2 = [y2, y2, y2, y2, y1 + sh, y1, y2, y2 + sh]
-        means: List[Tensor] = []
-        areas: List[Tensor] = []
-        for j in range(8):
-            a1, a2 = xs1[j], xs2[j]
-            c1, c2 = ys1[j], ys2[j]
-            s = _box_sum(ii, b, a1, c1, a2, c2)
-            area = (a2.clamp(0.0, w_lim) - a1.clamp(0.0, w_lim)) * (c2.clamp(0.0, h_in) - c1.clamp(0.0, h_in))
-            means.append(s / area.clamp(min=1e-6))
-            areas.append(area)
-        t = torch.zeros_like(x1)
-        n = torch.zeros_like(x1)
-        for j in range(4):
-            # a side on the image border has no outside strip: it says nothing either way
-            seen = (areas[2 * j + 1] > 1e-6).to(x1.dtype)
-            t = t + seen * (1.0 - means[2 * j + 1] / means[2 * j].clamp(min=1e-12)).clamp(0.0, 1.0)
-            n = n + seen
-        # hollowness: the core (the box less its inside strips) against the strips' band; a uniform
-        # object is active at its outline only, a texture patch all over
-        whole = _box_sum(ii, b, x1, y1, x2, y2)
-        whole_a = (x2.clamp(0.0, w_lim) - x1.clamp(0.0, w_lim)) * (y2.clamp(0.0, h_in) - y1.clamp(0.0, h_in))
         cx1, cx2 = x1 + sw, torch.maximum(x2 - sw, x1 + sw)
         cy1, cy2 = y1 + sh, torch.maximum(y2 - sh, y1 + sh)
-        core = _box_sum(ii, b, cx1, cy1, cx2, cy2)
-        core_a = (cx2.clamp(0.0, w_lim) - cx1.clamp(0.0, w_lim)) * (cy2.clamp(0.0, h_in) - cy1.clamp(0.0, h_in))
+        # per side its inside and outside strip (left, right, top, bottom), then the whole box and
+        # its core (the box less the inside strips), all in one pass over the integral image
+        xs1 = torch.cat([x1, x1 - sw, x2 - sw, x2, x1, x1, x1, x1, x1, cx1])
+        xs2 = torch.cat([x1 + sw, x1, x2, x2 + sw, x2, x2, x2, x2, x2, cx2])
+        ys1 = torch.cat([y1, y1, y1, y1, y1, y1 - sh, y2 - sh, y2, y1, cy1])
+        ys2 = torch.cat([y2, y2, y2, y2, y1 + sh, y1, y2, y2 + sh, y2, cy2])
+        n_box = x1.shape[0]
+        sums = _box_sum(ii, b.repeat(10), xs1, ys1, xs2, ys2).view(10, n_box)
+        areas = ((xs2.clamp(0.0, w_lim) - xs1.clamp(0.0, w_lim)) * (ys2.clamp(0.0, h_in) - ys1.clamp(0.0, h_in))).view(10, n_box)
+        means = sums[:8] / areas[:8].clamp(min=1e-6)
+        # a side on the image border has no outside strip: it says nothing either way
+        seen = (areas[1:8:2] > 1e-6).to(x1.dtype)
+        t = (seen * (1.0 - means[1:8:2] / means[0:8:2].clamp(min=1e-12)).clamp(0.0, 1.0)).sum(dim=0)
+        n = seen.sum(dim=0)
+        # hollowness: the core against the strips' band; a uniform object is active at its outline
+        # only, a texture patch all over
+        whole, core = sums[8], sums[9]
+        whole_a, core_a = areas[8], areas[9]
         band = (whole - core).clamp(min=0.0) / (whole_a - core_a).clamp(min=1e-6)
         hollow = 1.0 - (core / core_a.clamp(min=1e-6)) / band.clamp(min=1e-12)
         hollow = torch.where(core_a > 1e-6, hollow, torch.zeros_like(hollow)).clamp(0.0, 1.0)
