@@ -65,7 +65,7 @@ from typing import Any, Dict, List, Sequence, Tuple
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
-from torchvision.ops import batched_nms, box_iou
+from torchvision.ops import batched_nms
 
 from ..ops.kernels import DEFAULT_R0
 from ..proto.pyramid import HALF_OCTAVE, pyramid_sizes
@@ -368,6 +368,18 @@ def _box_sum(ii: Tensor, b: Tensor, x1: Tensor, y1: Tensor, x2: Tensor, y2: Tens
     y1 = y1.clamp(0.0, float(h))
     y2 = y2.clamp(0.0, float(h))
     return _integral_at(ii, b, x2, y2) - _integral_at(ii, b, x1, y2) - _integral_at(ii, b, x2, y1) + _integral_at(ii, b, x1, y1)
+
+
+def _pair_iou(a: Tensor, b: Tensor) -> Tensor:
+    """(N, M) IoU of xyxy boxes a (N, 4) and b (M, 4): ``torchvision.ops.box_iou`` computed per
+    axis on (N, M) planes (the same values, a fraction of its time on the CPU)."""
+    ax1, ay1, ax2, ay2 = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+    bx1, by1, bx2, by2 = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
+    iw = (torch.minimum(ax2.view(-1, 1), bx2.view(1, -1)) - torch.maximum(ax1.view(-1, 1), bx1.view(1, -1))).clamp_(min=0.0)
+    ih = (torch.minimum(ay2.view(-1, 1), by2.view(1, -1)) - torch.maximum(ay1.view(-1, 1), by1.view(1, -1))).clamp_(min=0.0)
+    inter = iw.mul_(ih)
+    union = ((ax2 - ax1) * (ay2 - ay1)).view(-1, 1) + ((bx2 - bx1) * (by2 - by1)).view(1, -1) - inter
+    return inter.div_(union)
 
 
 class ProtoObjectProposer(nn.Module):
@@ -817,16 +829,29 @@ class ProtoObjectProposer(nn.Module):
             sel = torch.nonzero(bidx == i).squeeze(1)
             if sel.numel() == 0:
                 continue
+            # IoU_ij <= min(A_i, A_j) / max(A_i, A_j): by increasing area, a block of rows meets
+            # only the columns whose areas lie within a factor vote_iou of its own (one band)
             bx = boxes[sel]
-            ev = base[sel]
-            iou = box_iou(bx, bx)
-            if self.wrap:
-                sh = torch.tensor([width, 0.0, width, 0.0], dtype=bx.dtype, device=bx.device)
-                iou = torch.maximum(iou, torch.maximum(box_iou(bx, bx + sh), box_iou(bx, bx - sh)))
-            # identical boxes (the same cut at several levels) each vote: the multiplicity counts
-            wgt = torch.where(iou > self.vote_iou, iou, torch.zeros_like(iou))
-            v = torch.mv(wgt, ev)
+            area = (bx[:, 2] - bx[:, 0]) * (bx[:, 3] - bx[:, 1])
+            order = torch.argsort(area)
+            sb = bx[order]
+            se = base[sel][order]
+            sa = area[order].contiguous()
+            n = sb.shape[0]
+            v = torch.zeros_like(se)
+            t = max(self.vote_iou, 1e-6)
+            for r0 in range(0, n, 128):
+                r1 = min(n, r0 + 128)
+                lo = int(torch.searchsorted(sa, sa[r0 : r0 + 1] * t))
+                hi = int(torch.searchsorted(sa, sa[r1 - 1 : r1] / t, right=True))
+                iou = _pair_iou(sb[r0:r1], sb[lo:hi])
+                if self.wrap:
+                    sh = torch.tensor([width, 0.0, width, 0.0], dtype=bx.dtype, device=bx.device)
+                    iou = torch.maximum(iou, torch.maximum(_pair_iou(sb[r0:r1], sb[lo:hi] + sh), _pair_iou(sb[r0:r1], sb[lo:hi] - sh)))
+                # identical boxes (the same cut at several levels) each vote: the multiplicity counts
+                v[r0:r1] = torch.mv(iou.masked_fill_(iou <= self.vote_iou, 0.0), se[lo:hi])
             mx = v.max()
+            v = torch.zeros_like(v).index_put((order,), v)
             out[sel] = v / torch.where(mx > 0, mx, torch.ones_like(mx))
         return out
 
