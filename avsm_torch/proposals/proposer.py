@@ -90,12 +90,16 @@ def _run_roots(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor]:
     b, h, w = mask.shape[0], mask.shape[1], mask.shape[2]
     dev = mask.device
     wp = w + 1
-    pad = torch.zeros(b, h, wp, dtype=torch.bool, device=dev)
-    pad[:, :, :w] = mask.to(torch.bool)
-    flat = pad.reshape(-1)
-    prev = torch.zeros_like(flat)
-    prev[1:] = flat[:-1]
-    t = torch.nonzero(flat ^ prev).squeeze(1)
+    n = b * h * wp
+    n8 = (n + 7) // 8 * 8
+    # buf[1 + i] is padded cell i (buf[0] and the tail unset); x[i] = buf[i + 1] ^ buf[i] marks the
+    # transitions, found word by word (8 cells an int64; few words hold one) then byte by byte
+    buf = torch.zeros(n8 + 1, dtype=torch.bool, device=dev)
+    buf[1 : n + 1].view(b, h, wp)[:, :, :w] = mask.to(torch.bool)
+    x = buf[1:] ^ buf[:-1]
+    words = torch.nonzero(x.view(torch.int64) != 0).squeeze(1)
+    hit = torch.nonzero(x.view(-1, 8)[words]).t()
+    t = words[hit[0]] * 8 + hit[1]
     ps = t[0::2].contiguous()  # padded flat index of each run's first cell
     pe = t[1::2] - 1  # and of its last
     row = torch.div(ps, wp, rounding_mode="floor")  # row over the B·h rows
@@ -144,14 +148,13 @@ def _run_roots(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor]:
     u = torch.cat(us)
     v = torch.cat(vs)
     parent = torch.arange(n_runs, device=dev)
-    while u.numel() > 0:
+    while True:
         pu = parent[u]
         pv = parent[v]
-        diff = pu != pv
-        if not bool(diff.any()):
+        if bool(torch.equal(pu, pv)):
             break
-        u, v, pu, pv = u[diff], v[diff], pu[diff], pv[diff]
-        # hook: the larger root points to the smaller one
+        # hook: the larger root points to the smaller one (edges already inside one tree hook
+        # a root to itself)
         parent = parent.scatter_reduce(0, torch.maximum(pu, pv), torch.minimum(pu, pv), "amin")
         while True:
             nxt = parent[parent]
