@@ -73,6 +73,16 @@ from ..proto.pyramid import HALF_OCTAVE, pyramid_sizes
 __all__ = ["ProtoObjectProposer", "split_wrapped_boxes", "connected_components", "component_boxes", "basins"]
 
 
+@torch.jit.unused
+def _set_cells_by_word(x: Tensor) -> Tensor:
+    """``torch.nonzero(x).squeeze(1)`` of a flat bool tensor whose length is a multiple of 8, found
+    word by word (8 cells an int64; the few words that hold a set cell, then their bytes): a
+    third of the time on the CPU for sparse masks. Eager only (TorchScript has no view(dtype))."""
+    words = torch.nonzero(x.view(torch.int64) != 0).squeeze(1)
+    hit = torch.nonzero(x.view(-1, 8)[words]).t()
+    return words[hit[0]] * 8 + hit[1]
+
+
 def _run_roots(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor]:
     """Row runs of a (B, h, w) boolean mask and their 8-connected components.
 
@@ -93,13 +103,14 @@ def _run_roots(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor]:
     n = b * h * wp
     n8 = (n + 7) // 8 * 8
     # buf[1 + i] is padded cell i (buf[0] and the tail unset); x[i] = buf[i + 1] ^ buf[i] marks the
-    # transitions, found word by word (8 cells an int64; few words hold one) then byte by byte
+    # transitions
     buf = torch.zeros(n8 + 1, dtype=torch.bool, device=dev)
     buf[1 : n + 1].view(b, h, wp)[:, :, :w] = mask.to(torch.bool)
     x = buf[1:] ^ buf[:-1]
-    words = torch.nonzero(x.view(torch.int64) != 0).squeeze(1)
-    hit = torch.nonzero(x.view(-1, 8)[words]).t()
-    t = words[hit[0]] * 8 + hit[1]
+    if torch.jit.is_scripting():
+        t = torch.nonzero(x).squeeze(1)  # TorchScript has no reinterpreting view(dtype)
+    else:
+        t = _set_cells_by_word(x)
     ps = t[0::2].contiguous()  # padded flat index of each run's first cell
     pe = t[1::2] - 1  # and of its last
     row = torch.div(ps, wp, rounding_mode="floor")  # row over the B·h rows
