@@ -353,6 +353,22 @@ def _tent_matrix(n_out: int, n_in: int, ratio: float, wrap: bool, dtype: torch.d
     return wgt / torch.where(s > 0, s, torch.ones_like(s))
 
 
+_TENTS: Dict[Tuple[int, int, float, bool, str, str], Tensor] = {}
+
+
+@torch.jit.unused
+def _tent_matrix_cached(n_out: int, n_in: int, ratio: float, wrap: bool, dtype: torch.dtype, device: torch.device) -> Tensor:
+    """:func:`_tent_matrix`, kept per geometry (the same frame size asks for the same matrices every
+    frame; a third of the region maps' time). Eager only; at most 256 kept."""
+    key = (n_out, n_in, ratio, wrap, str(dtype), str(device))
+    m = _TENTS.get(key)
+    if m is None:
+        if len(_TENTS) >= 256:
+            _TENTS.clear()
+        m = _TENTS[key] = _tent_matrix(n_out, n_in, ratio, wrap, dtype, device)
+    return m
+
+
 def _integral(x: Tensor) -> Tensor:
     """(B, h + 1, w + 1) integral image of (B, h, w): I[y, x] = sum of x[:y, :x]."""
     return F.pad(x.cumsum(dim=1).cumsum(dim=2), [1, 0, 1, 0])
@@ -627,8 +643,12 @@ class ProtoObjectProposer(nn.Module):
         for k, g in enumerate(grouping):
             g = g.to(dt)
             ratio = self.factor ** (k - m)  # level-k cells per level-m cell
-            ry = _tent_matrix(hm, g.shape[2], ratio, False, dt, g.device)
-            rx = _tent_matrix(wm, g.shape[3], ratio, self.wrap, dt, g.device)
+            if torch.jit.is_scripting():
+                ry = _tent_matrix(hm, g.shape[2], ratio, False, dt, g.device)
+                rx = _tent_matrix(wm, g.shape[3], ratio, self.wrap, dt, g.device)
+            else:
+                ry = _tent_matrix_cached(hm, g.shape[2], ratio, False, dt, g.device)
+                rx = _tent_matrix_cached(wm, g.shape[3], ratio, self.wrap, dt, g.device)
             r = torch.matmul(torch.matmul(ry, g), rx.t())
             acc = r if acc.numel() == 0 else acc + r
         mx = acc.amax(dim=(2, 3), keepdim=True)
