@@ -99,14 +99,20 @@ def _run_roots(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor]:
     """
     b, h, w = mask.shape[0], mask.shape[1], mask.shape[2]
     dev = mask.device
-    wp = w + 1
+    m = mask.to(torch.bool)
+    if w > 1 and not wrap and not bool(m[:, :, -1].any()):
+        wp = w  # the last column is unset already: it is the padding (and the runs keep their columns)
+        flat = m.reshape(-1)
+    else:
+        wp = w + 1
+        pad = torch.zeros(b, h, wp, dtype=torch.bool, device=dev)
+        pad[:, :, :w] = m
+        flat = pad.reshape(-1)
     n = b * h * wp
-    n8 = (n + 7) // 8 * 8
-    # buf[1 + i] is padded cell i (buf[0] and the tail unset); x[i] = buf[i + 1] ^ buf[i] marks the
-    # transitions
-    buf = torch.zeros(n8 + 1, dtype=torch.bool, device=dev)
-    buf[1 : n + 1].view(b, h, wp)[:, :, :w] = mask.to(torch.bool)
-    x = buf[1:] ^ buf[:-1]
+    # x[i] = padded cell i ^ cell i - 1 marks the transitions (the length a multiple of 8, the tail unset)
+    x = torch.zeros((n + 7) // 8 * 8, dtype=torch.bool, device=dev)
+    x[0] = flat[0]
+    torch.bitwise_xor(flat[1:], flat[:-1], out=x[1:n])
     if torch.jit.is_scripting():
         t = torch.nonzero(x).squeeze(1)  # TorchScript has no reinterpreting view(dtype)
     else:
@@ -751,7 +757,8 @@ class ProtoObjectProposer(nn.Module):
         else:
             hmax = max([p.shape[1] for p in planes])
             wmax = max([p.shape[2] for p in planes])
-            big = torch.zeros(cut_all.shape[0], hmax, wmax, dtype=torch.bool, device=dev)
+            # one unset column more: the row padding of the run search (no copy there)
+            big = torch.zeros(cut_all.shape[0], hmax, wmax + 1, dtype=torch.bool, device=dev)
             off = 0
             for j in range(len(planes)):
                 n = planes[j].shape[0]
