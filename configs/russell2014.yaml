@@ -77,11 +77,11 @@ proposals:                   # ProtoObjectProposer (avsm_torch/proposals/propose
   tight_frac: 0.2            # strip width of the tightness score, relative to the box side
   vote_iou: 0.6              # a box's score sums the evidence of the boxes overlapping it by more than this IoU
   inside_power: 1.0          # evidence = inside^inside_power * contrast^contrast_power * tightness^tight_power
-  contrast_power: 1.0
+  contrast_power: 0.5         # (tuning scenes, with hollow_power 2: R@20 0.852 -> 0.864, R@10 0.750 -> 0.784, ABO 0.738 -> 0.741 against 1; 0.3: the same R@20, 0.7: R@20 0.852)
   tight_power: 1.0
   max_area: 0.3              # candidates covering more than this fraction of the frame are dropped (unions, the full frame); the scenes' largest object covers 0.15 of a 4:3 frame
   enclosed_grow: 3           # also the regions each cut encloses (complement components off the border), boxes grown by 3 cells (tuning scenes, cluttered, old cuts: candidate pool 0.898 -> 0.955; R@20 0.705 -> 0.784, R@100 0.818 -> 0.886, ABO 0.627 -> 0.680 against 0 = none; 2 cells: 0.727 / 0.864, 4: 0.761 / 0.864)
   enclosed_cuts: 2           # the enclosed regions of the lowest 2 cuts per map (tuning scenes: the same R@20 0.807 and R@100 0.886 as all 5, 20 % less time; 1 cut: R@20 0.784)
   enclosed_channels: true    # of each channel's map too (only the channel sum: R@20 0.807 -> 0.750, R@100 0.886 -> 0.864)
-  hollow_power: 1.0          # evidence *= (hollow_floor + (1 - hollow_floor) * hollowness)^hollow_power: an object's core is quiet, a texture patch's is not
+  hollow_power: 2.0          # evidence *= (hollow_floor + (1 - hollow_floor) * hollowness)^hollow_power: an object's core is quiet, a texture patch's is not (tuning scenes, with contrast_power 0.5, against 1 and contrast_power 1: R@5 0.545 -> 0.602, R@10 0.705 -> 0.784, R@20 0.841 -> 0.864, AR 0.518 -> 0.581, ABO 0.709 -> 0.741, R@1 0.261 and R@100 0.932 the same; 1.5: R@5 0.591, 2.5: R@20 0.841)
   hollow_floor: 0.1          # (tuning scenes, with the enclosed regions: R@5 0.489 -> 0.511, R@20 0.784 -> 0.807, ABO 0.680 -> 0.686 against hollow_power 0; floor 0: R@100 0.886 -> 0.841, floor 0.3: R@20 0.784)
