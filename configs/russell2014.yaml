@@ -65,7 +65,7 @@ threshold:
   contour_tol: 0.02          # (fixed)
 proposals:                   # ProtoObjectProposer (avsm_torch/proposals/proposer.py), chosen on the tuning seeds of tools/bench_proposals.py
   max_proposals: 100         # boxes per image after NMS
-  iou_threshold: 0.5         # NMS overlap
+  iou_threshold: 0.45        # NMS overlap (tuning scenes, with ring 0.35, against 0.5 and ring 0.25: R@5 0.602 -> 0.636, R@10 0.784 -> 0.807, R@20 0.864 -> 0.875, AR 0.581 -> 0.594, ABO 0.741 -> 0.747, R@100 0.932 the same; 0.4: R@5 0.682 but R@100 0.920; 0.55: R@5 0.545)
   min_size: 6                # input pixels; narrower or lower boxes are dropped
   levels: 4                  # candidates: components of the finest 4 grouping levels (tuning scenes, cluttered, with the enclosed regions and 5 cuts in [0.04, 0.5]: the same R@20 0.841 and R@100 0.920 as 5 levels, 15 % less time; without enclosed regions 5 levels were better)
   fine_cells: 85             # a candidate level with a short side above this many cells is max-pooled by floor(short / 85)
@@ -73,7 +73,7 @@ proposals:                   # ProtoObjectProposer (avsm_torch/proposals/propose
   threshold_range: [0.04, 0.5]   # of the map's maximum (tuning scenes, 5 levels: R@20 0.807 -> 0.841, R@100 0.886 -> 0.920 against [0.06, 0.5]; [0.03, 0.5] at 4 levels: R@20 0.818)
   channel_maps: true         # also cut each channel's map, not only their sum
   region_cells: 60           # contrast map: the level whose short side is closest to this many cells
-  ring: 0.25                 # surround ring width of the contrast score, relative to the box side
+  ring: 0.35                 # surround ring width of the contrast score, relative to the box side (tuning scenes, NMS 0.45: R@20 0.864 -> 0.875 against 0.25; 0.3: the same, 0.45: R@20 0.864)
   tight_frac: 0.2            # strip width of the tightness score, relative to the box side
   vote_iou: 0.6              # a box's score sums the evidence of the boxes overlapping it by more than this IoU
   inside_power: 1.0          # evidence = inside^inside_power * contrast^contrast_power * tightness^tight_power

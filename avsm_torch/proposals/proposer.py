@@ -487,7 +487,7 @@ class ProtoObjectProposer(nn.Module):
     def __init__(
         self,
         max_proposals: int = 100,
-        iou_threshold: float = 0.5,
+        iou_threshold: float = 0.45,
         min_size: float = 6.0,
         levels: int = 4,
         fine_cells: float = 85.0,
@@ -495,7 +495,7 @@ class ProtoObjectProposer(nn.Module):
         threshold_range: Sequence[float] = (0.04, 0.5),
         channel_maps: bool = True,
         region_cells: float = 60.0,
-        ring: float = 0.25,
+        ring: float = 0.35,
         tight_frac: float = 0.2,
         vote_iou: float = 0.6,
         inside_power: float = 1.0,
