@@ -65,7 +65,7 @@ threshold:
   contour_tol: 0.02          # (fixed)
 proposals:                   # ProtoObjectProposer (avsm_torch/proposals/proposer.py), chosen on the tuning seeds of tools/bench_proposals.py
   max_proposals: 100         # boxes per image after NMS
-  iou_threshold: 0.5         # NMS overlap
+  iou_threshold: 0.45        # NMS overlap (tuning scenes, with ring 0.35, against 0.5 and ring 0.25: R@5 0.602 -> 0.636, R@10 0.784 -> 0.807, R@20 0.864 -> 0.875, AR 0.581 -> 0.594, ABO 0.741 -> 0.747, R@100 0.932 the same; 0.4: R@5 0.682 but R@100 0.920; 0.55: R@5 0.545)
   min_size: 6                # input pixels; narrower or lower boxes are dropped
   levels: 4                  # candidates: components of the finest 4 grouping levels (tuning scenes, cluttered, with the enclosed regions and 5 cuts in [0.04, 0.5]: the same R@20 0.841 and R@100 0.920 as 5 levels, 15 % less time; without enclosed regions 5 levels were better)
   fine_cells: 85             # a candidate level with a short side above this many cells is max-pooled by floor(short / 85)
@@ -73,15 +73,15 @@ proposals:                   # ProtoObjectProposer (avsm_torch/proposals/propose
   threshold_range: [0.04, 0.5]   # of the map's maximum (tuning scenes, 5 levels: R@20 0.807 -> 0.841, R@100 0.886 -> 0.920 against [0.06, 0.5]; [0.03, 0.5] at 4 levels: R@20 0.818)
   channel_maps: true         # also cut each channel's map, not only their sum
   region_cells: 60           # contrast map: the level whose short side is closest to this many cells
-  ring: 0.25                 # surround ring width of the contrast score, relative to the box side
+  ring: 0.35                 # surround ring width of the contrast score, relative to the box side (tuning scenes, NMS 0.45: R@20 0.864 -> 0.875 against 0.25; 0.3: the same, 0.45: R@20 0.864)
   tight_frac: 0.2            # strip width of the tightness score, relative to the box side
   vote_iou: 0.6              # a box's score sums the evidence of the boxes overlapping it by more than this IoU
   inside_power: 1.0          # evidence = inside^inside_power * contrast^contrast_power * tightness^tight_power
-  contrast_power: 1.0
+  contrast_power: 0.5         # (tuning scenes, with hollow_power 2: R@20 0.852 -> 0.864, R@10 0.750 -> 0.784, ABO 0.738 -> 0.741 against 1; 0.3: the same R@20, 0.7: R@20 0.852)
   tight_power: 1.0
   max_area: 0.3              # candidates covering more than this fraction of the frame are dropped (unions, the full frame); the scenes' largest object covers 0.15 of a 4:3 frame
   enclosed_grow: 3           # also the regions each cut encloses (complement components off the border), boxes grown by 3 cells (tuning scenes, cluttered, old cuts: candidate pool 0.898 -> 0.955; R@20 0.705 -> 0.784, R@100 0.818 -> 0.886, ABO 0.627 -> 0.680 against 0 = none; 2 cells: 0.727 / 0.864, 4: 0.761 / 0.864)
   enclosed_cuts: 2           # the enclosed regions of the lowest 2 cuts per map (tuning scenes: the same R@20 0.807 and R@100 0.886 as all 5, 20 % less time; 1 cut: R@20 0.784)
   enclosed_channels: true    # of each channel's map too (only the channel sum: R@20 0.807 -> 0.750, R@100 0.886 -> 0.864)
-  hollow_power: 1.0          # evidence *= (hollow_floor + (1 - hollow_floor) * hollowness)^hollow_power: an object's core is quiet, a texture patch's is not
+  hollow_power: 2.0          # evidence *= (hollow_floor + (1 - hollow_floor) * hollowness)^hollow_power: an object's core is quiet, a texture patch's is not (tuning scenes, with contrast_power 0.5, against 1 and contrast_power 1: R@5 0.545 -> 0.602, R@10 0.705 -> 0.784, R@20 0.841 -> 0.864, AR 0.518 -> 0.581, ABO 0.709 -> 0.741, R@1 0.261 and R@100 0.932 the same; 1.5: R@5 0.591, 2.5: R@20 0.841)
   hollow_floor: 0.1          # (tuning scenes, with the enclosed regions: R@5 0.489 -> 0.511, R@20 0.784 -> 0.807, ABO 0.680 -> 0.686 against hollow_power 0; floor 0: R@100 0.886 -> 0.841, floor 0.3: R@20 0.784)

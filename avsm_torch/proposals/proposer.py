@@ -65,7 +65,7 @@ from typing import Any, Dict, List, Sequence, Tuple
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
-from torchvision.ops import batched_nms, box_iou
+from torchvision.ops import batched_nms
 
 from ..ops.kernels import DEFAULT_R0
 from ..proto.pyramid import HALF_OCTAVE, pyramid_sizes
@@ -73,90 +73,112 @@ from ..proto.pyramid import HALF_OCTAVE, pyramid_sizes
 __all__ = ["ProtoObjectProposer", "split_wrapped_boxes", "connected_components", "component_boxes", "basins"]
 
 
-def _run_roots(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor, Tensor]:
+@torch.jit.unused
+def _set_cells_by_word(x: Tensor) -> Tensor:
+    """``torch.nonzero(x).squeeze(1)`` of a flat bool tensor whose length is a multiple of 8, found
+    word by word (8 cells an int64; the few words that hold a set cell, then their bytes): a
+    third of the time on the CPU for sparse masks. Eager only (TorchScript has no view(dtype))."""
+    words = torch.nonzero(x.view(torch.int64) != 0).squeeze(1)
+    hit = torch.nonzero(x.view(-1, 8)[words]).t()
+    return words[hit[0]] * 8 + hit[1]
+
+
+def _run_roots(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor]:
     """Row runs of a (B, h, w) boolean mask and their 8-connected components.
 
-    The runs are the nodes of a graph whose edges join runs that touch in adjacent rows (and,
-    with ``wrap``, across the seam); its components come from hooking and pointer jumping
-    (Shiloach–Vishkin): a few dozen vectorised passes over the runs, whatever the shapes.
+    The runs come from one pass over the mask, each row padded by an unset cell (its set/unset
+    transitions pair up as run start, run end + 1); a run's neighbours in the next row are the
+    runs overlapping its columns widened by one, a contiguous range of the sorted runs found by
+    binary search. The runs are the nodes of a graph whose edges join runs that touch in adjacent
+    rows (and, with ``wrap``, across the seam); its components come from hooking and pointer
+    jumping (Shiloach–Vishkin): a few dozen vectorised passes over the runs, whatever the shapes.
 
     Returns:
         (start (R,) flat index (over B·h·w) of each run's first cell, end (R,) flat index of its
-        last cell, root (R,) index of the smallest run of its component, run (B, h, w) the run
-        index of every masked cell); runs in flat order.
+        last cell, root (R,) index of the smallest run of its component); runs in flat order.
     """
     b, h, w = mask.shape[0], mask.shape[1], mask.shape[2]
     dev = mask.device
     m = mask.to(torch.bool)
-    left = torch.zeros_like(m)
-    left[:, :, 1:] = m[:, :, :-1]
-    right = torch.zeros_like(m)
-    right[:, :, :-1] = m[:, :, 1:]
-    start = m & ~left  # a run starts at every masked cell whose left neighbour (same row, no wrap) is off
-    starts = torch.nonzero(start.reshape(-1)).squeeze(1)
-    ends = torch.nonzero((m & ~right).reshape(-1)).squeeze(1)
-    n_runs = starts.shape[0]
-    run = (torch.cumsum(start.reshape(-1).long(), dim=0) - 1).view(b, h, w)  # run index of every masked cell
+    if w > 1 and not wrap and not bool(m[:, :, -1].any()):
+        wp = w  # the last column is unset already: it is the padding (and the runs keep their columns)
+        flat = m.reshape(-1)
+    else:
+        wp = w + 1
+        pad = torch.zeros(b, h, wp, dtype=torch.bool, device=dev)
+        pad[:, :, :w] = m
+        flat = pad.reshape(-1)
+    n = b * h * wp
+    # x[i] = padded cell i ^ cell i - 1 marks the transitions (the length a multiple of 8, the tail unset)
+    x = torch.zeros((n + 7) // 8 * 8, dtype=torch.bool, device=dev)
+    x[0] = flat[0]
+    torch.bitwise_xor(flat[1:], flat[:-1], out=x[1:n])
+    if torch.jit.is_scripting():
+        t = torch.nonzero(x).squeeze(1)  # TorchScript has no reinterpreting view(dtype)
+    else:
+        t = _set_cells_by_word(x)
+    ps = t[0::2].contiguous()  # padded flat index of each run's first cell
+    pe = t[1::2] - 1  # and of its last
+    row = torch.div(ps, wp, rounding_mode="floor")  # row over the B·h rows
+    xs = ps - row * wp
+    xe = pe - row * wp
+    starts = row * w + xs
+    ends = row * w + xe
+    n_runs = ps.shape[0]
     if n_runs == 0:
-        return starts, ends, starts, run
+        return starts, ends, starts
+    ar = torch.arange(n_runs, device=dev)
     us: List[Tensor] = []
     vs: List[Tensor] = []
+    y = torch.remainder(row, h)
+    has_next = y < h - 1
+    base = (row + 1) * wp  # padded flat index of the next row's first cell
     if h > 1:
-        top = m[:, :-1]
-        bot = m[:, 1:]
-        if wrap:
-            bl = torch.roll(bot, 1, dims=2)  # (y+1, x-1)
-            br = torch.roll(bot, -1, dims=2)  # (y+1, x+1)
-            tl = torch.roll(top, 1, dims=2)
-            tr = torch.roll(top, -1, dims=2)
-        else:
-            z = torch.zeros_like(bot[:, :, :1])
-            bl = torch.cat([z, bot[:, :, :-1]], dim=2)
-            br = torch.cat([bot[:, :, 1:], z], dim=2)
-            tl = torch.cat([z, top[:, :, :-1]], dim=2)
-            tr = torch.cat([top[:, :, 1:], z], dim=2)
-        flat_run = run.reshape(-1)
-        # a cell (y, x) of the top rows and its neighbour (y + 1, x + dx): flat index + w + dx
-        contacts = [
-            top & bot & ~(tl & bl),  # one edge per stretch of vertical contact
-            top & bl & ~bot & ~tl,  # diagonal contacts that no vertical contact joins
-            top & br & ~bot & ~tr,
-        ]
-        offsets = [0, -1, 1]
-        for j in range(3):
-            e = contacts[j]
-            dx = offsets[j]
-            i = torch.nonzero(e.reshape(b, -1))
-            cell = i[:, 0] * (h * w) + i[:, 1]
-            x = torch.remainder(i[:, 1], w)
-            nb = cell + w + dx
-            if wrap:
-                nb = nb - x - dx + torch.remainder(x + dx, w)
-            us.append(flat_run[cell])
-            vs.append(flat_run[nb])
+        # the runs of the next row that end at or after column xs - 1 and start at or before xe + 1
+        lo = torch.searchsorted(pe, base + xs - 1)
+        hi = torch.searchsorted(ps, base + xe + 1, right=True) - 1
+        cnt = torch.where(has_next, (hi - lo + 1).clamp(min=0), torch.zeros_like(lo))
+        src = torch.repeat_interleave(ar, cnt)
+        first = torch.cumsum(cnt, dim=0) - cnt
+        k = torch.arange(src.shape[0], device=dev) - torch.repeat_interleave(first, cnt)
+        us.append(src)
+        vs.append(torch.repeat_interleave(lo, cnt) + k)
     if wrap and w > 1:
-        e = m[:, :, -1] & m[:, :, 0]  # runs that meet at the seam in one row
-        i = torch.nonzero(e.reshape(-1)).squeeze(1)
-        us.append(run[:, :, -1].reshape(-1)[i])
-        vs.append(run[:, :, 0].reshape(-1)[i])
+        last = n_runs - 1
+        # the run that ends at column w - 1 of the same row, for a run at column 0
+        j = torch.searchsorted(pe, row * wp + w - 1).clamp(max=last)
+        e = (xs == 0) & (pe[j] == row * wp + w - 1)
+        us.append(ar[e])
+        vs.append(j[e])
+        if h > 1:
+            # diagonals across the seam: column 0 to column w - 1 of the next row, and back
+            j = torch.searchsorted(pe, base + w - 1).clamp(max=last)
+            e = has_next & (xs == 0) & (pe[j] == base + w - 1)
+            us.append(ar[e])
+            vs.append(j[e])
+            j = torch.searchsorted(ps, base).clamp(max=last)
+            e = has_next & (xe == w - 1) & (ps[j] == base)
+            us.append(ar[e])
+            vs.append(j[e])
+    if len(us) == 0:
+        return starts, ends, ar
     u = torch.cat(us)
     v = torch.cat(vs)
     parent = torch.arange(n_runs, device=dev)
-    while u.numel() > 0:
+    while True:
         pu = parent[u]
         pv = parent[v]
-        diff = pu != pv
-        if not bool(diff.any()):
+        if bool(torch.equal(pu, pv)):
             break
-        u, v, pu, pv = u[diff], v[diff], pu[diff], pv[diff]
-        # hook: the larger root points to the smaller one
+        # hook: the larger root points to the smaller one (edges already inside one tree hook
+        # a root to itself)
         parent = parent.scatter_reduce(0, torch.maximum(pu, pv), torch.minimum(pu, pv), "amin")
         while True:
             nxt = parent[parent]
             if bool(torch.equal(nxt, parent)):
                 break
             parent = nxt
-    return starts, ends, parent, run
+    return starts, ends, parent
 
 
 def connected_components(mask: Tensor, wrap: bool = False) -> Tensor:
@@ -175,12 +197,13 @@ def connected_components(mask: Tensor, wrap: bool = False) -> Tensor:
     b, h, w = mask.shape[0], mask.shape[1], mask.shape[2]
     m = mask.to(torch.bool)
     lab = torch.zeros(b * h * w, dtype=torch.long, device=mask.device)
-    starts, ends, root, run = _run_roots(m, wrap)
+    starts, ends, root = _run_roots(m, wrap)
     if starts.numel() == 0:
         return lab.view(b, h, w)
     big = torch.zeros_like(root).scatter_reduce(0, root, torch.remainder(ends, h * w), "amax", include_self=False)
     cells = torch.nonzero(m.reshape(-1)).squeeze(1)
-    return lab.index_put((cells,), big[root[run.reshape(-1)[cells]]] + 1).view(b, h, w)
+    run = torch.searchsorted(starts, cells, right=True) - 1  # the run of every set cell
+    return lab.index_put((cells,), big[root[run]] + 1).view(b, h, w)
 
 
 def component_boxes(mask: Tensor, wrap: bool = False) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
@@ -197,7 +220,7 @@ def component_boxes(mask: Tensor, wrap: bool = False) -> Tuple[Tensor, Tensor, T
     """
     b, h, w = mask.shape[0], mask.shape[1], mask.shape[2]
     dev = mask.device
-    starts, ends, root, _ = _run_roots(mask, wrap)
+    starts, ends, root = _run_roots(mask, wrap)
     if starts.numel() == 0:
         z = torch.zeros(0, dtype=torch.float32, device=dev)
         return torch.zeros(0, dtype=torch.long, device=dev), z, z, z, z, z
@@ -336,6 +359,22 @@ def _tent_matrix(n_out: int, n_in: int, ratio: float, wrap: bool, dtype: torch.d
     return wgt / torch.where(s > 0, s, torch.ones_like(s))
 
 
+_TENTS: Dict[Tuple[int, int, float, bool, str, str], Tensor] = {}
+
+
+@torch.jit.unused
+def _tent_matrix_cached(n_out: int, n_in: int, ratio: float, wrap: bool, dtype: torch.dtype, device: torch.device) -> Tensor:
+    """:func:`_tent_matrix`, kept per geometry (the same frame size asks for the same matrices every
+    frame; a third of the region maps' time). Eager only; at most 256 kept."""
+    key = (n_out, n_in, ratio, wrap, str(dtype), str(device))
+    m = _TENTS.get(key)
+    if m is None:
+        if len(_TENTS) >= 256:
+            _TENTS.clear()
+        m = _TENTS[key] = _tent_matrix(n_out, n_in, ratio, wrap, dtype, device)
+    return m
+
+
 def _integral(x: Tensor) -> Tensor:
     """(B, h + 1, w + 1) integral image of (B, h, w): I[y, x] = sum of x[:y, :x]."""
     return F.pad(x.cumsum(dim=1).cumsum(dim=2), [1, 0, 1, 0])
@@ -348,12 +387,12 @@ def _integral_at(ii: Tensor, b: Tensor, x: Tensor, y: Tensor) -> Tensor:
     y0 = torch.floor(y).clamp(max=float(h - 1))
     fx = x - x0
     fy = y - y0
-    ix = x0.long()
-    iy = y0.long()
-    a = ii[b, iy, ix]
-    c = ii[b, iy, ix + 1]
-    d = ii[b, iy + 1, ix]
-    e = ii[b, iy + 1, ix + 1]
+    flat = ii.reshape(-1)
+    i = (b * (h + 1) + y0.long()) * (w + 1) + x0.long()  # flat index of the corner's node
+    a = flat[i]
+    c = flat[i + 1]
+    d = flat[i + (w + 1)]
+    e = flat[i + (w + 2)]
     return (a * (1 - fx) + c * fx) * (1 - fy) + (d * (1 - fx) + e * fx) * fy
 
 
@@ -365,6 +404,18 @@ def _box_sum(ii: Tensor, b: Tensor, x1: Tensor, y1: Tensor, x2: Tensor, y2: Tens
     y1 = y1.clamp(0.0, float(h))
     y2 = y2.clamp(0.0, float(h))
     return _integral_at(ii, b, x2, y2) - _integral_at(ii, b, x1, y2) - _integral_at(ii, b, x2, y1) + _integral_at(ii, b, x1, y1)
+
+
+def _pair_iou(a: Tensor, b: Tensor) -> Tensor:
+    """(N, M) IoU of xyxy boxes a (N, 4) and b (M, 4): ``torchvision.ops.box_iou`` computed per
+    axis on (N, M) planes (the same values, a fraction of its time on the CPU)."""
+    ax1, ay1, ax2, ay2 = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+    bx1, by1, bx2, by2 = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
+    iw = (torch.minimum(ax2.view(-1, 1), bx2.view(1, -1)) - torch.maximum(ax1.view(-1, 1), bx1.view(1, -1))).clamp_(min=0.0)
+    ih = (torch.minimum(ay2.view(-1, 1), by2.view(1, -1)) - torch.maximum(ay1.view(-1, 1), by1.view(1, -1))).clamp_(min=0.0)
+    inter = iw.mul_(ih)
+    union = ((ax2 - ax1) * (ay2 - ay1)).view(-1, 1) + ((bx2 - bx1) * (by2 - by1)).view(1, -1) - inter
+    return inter.div_(union)
 
 
 class ProtoObjectProposer(nn.Module):
@@ -436,7 +487,7 @@ class ProtoObjectProposer(nn.Module):
     def __init__(
         self,
         max_proposals: int = 100,
-        iou_threshold: float = 0.5,
+        iou_threshold: float = 0.45,
         min_size: float = 6.0,
         levels: int = 4,
         fine_cells: float = 85.0,
@@ -444,17 +495,17 @@ class ProtoObjectProposer(nn.Module):
         threshold_range: Sequence[float] = (0.04, 0.5),
         channel_maps: bool = True,
         region_cells: float = 60.0,
-        ring: float = 0.25,
+        ring: float = 0.35,
         tight_frac: float = 0.2,
         vote_iou: float = 0.6,
         inside_power: float = 1.0,
-        contrast_power: float = 1.0,
+        contrast_power: float = 0.5,
         tight_power: float = 1.0,
         max_area: float = 0.3,
         enclosed_grow: float = 3.0,
         enclosed_cuts: int = 2,
         enclosed_channels: bool = True,
-        hollow_power: float = 1.0,
+        hollow_power: float = 2.0,
         hollow_floor: float = 0.1,
         factor: float = HALF_OCTAVE,
         collapse_level: int = 8,
@@ -598,8 +649,12 @@ class ProtoObjectProposer(nn.Module):
         for k, g in enumerate(grouping):
             g = g.to(dt)
             ratio = self.factor ** (k - m)  # level-k cells per level-m cell
-            ry = _tent_matrix(hm, g.shape[2], ratio, False, dt, g.device)
-            rx = _tent_matrix(wm, g.shape[3], ratio, self.wrap, dt, g.device)
+            if torch.jit.is_scripting():
+                ry = _tent_matrix(hm, g.shape[2], ratio, False, dt, g.device)
+                rx = _tent_matrix(wm, g.shape[3], ratio, self.wrap, dt, g.device)
+            else:
+                ry = _tent_matrix_cached(hm, g.shape[2], ratio, False, dt, g.device)
+                rx = _tent_matrix_cached(wm, g.shape[3], ratio, self.wrap, dt, g.device)
             r = torch.matmul(torch.matmul(ry, g), rx.t())
             acc = r if acc.numel() == 0 else acc + r
         mx = acc.amax(dim=(2, 3), keepdim=True)
@@ -628,16 +683,14 @@ class ProtoObjectProposer(nn.Module):
         mx = maps.amax(dim=(2, 3), keepdim=True)
         return maps / torch.where(mx > 0, mx, torch.ones_like(mx))
 
-    def _level_candidates(self, g: Tensor, k: int) -> Tuple[Tensor, Tensor, Tensor]:
-        """Boxes of the connected components of one level's candidate maps at every cut level.
-
-        Args:
-            g: (B, C, h, w) activity of 0-based pyramid level ``k``.
+    def _cut_planes(self, maps: Tensor) -> Tuple[Tensor, Tensor, Tensor]:
+        """The cuts of one level's (B, M, h, w) candidate maps and, with the enclosed regions, the
+        complements of their lowest ``enclosed_cuts`` cuts.
 
         Returns:
-            (image index (N,), map index (N,), boxes (N, 4) xyxy in input pixels, unclipped).
+            (planes (P, h, w) bool; cut (P,) int64, the index b·M·nt + map·nt + cut of the cut each
+            plane comes from; hole (P,) bool, True for a complement).
         """
-        maps = self._level_maps(g)
         b, nm, h, w = maps.shape[0], maps.shape[1], maps.shape[2], maps.shape[3]
         ts = self._thresholds(maps.dtype, maps.device)
         nt = ts.shape[0]
@@ -645,33 +698,89 @@ class ProtoObjectProposer(nn.Module):
         tt = ts.view(1, nt, 1, 1).expand(b * nm, nt, 1, 1).reshape(b * nm * nt, 1, 1)
         above = s > tt
         n_planes = above.shape[0]
-        holes = self.enclosed_grow > 0.0 and self.enclosed_cuts > 0
-        sel = torch.zeros(0, dtype=torch.long, device=maps.device)
-        if holes:
+        cut = torch.arange(n_planes, device=maps.device)
+        hole = torch.zeros(n_planes, dtype=torch.bool, device=maps.device)
+        if self.enclosed_grow > 0.0 and self.enclosed_cuts > 0:
             # the regions the outlines enclose: components of the complement of the lowest
             # ``enclosed_cuts`` cuts (of the channel sum only, without ``enclosed_channels``)
-            pi = torch.arange(n_planes, device=maps.device)
-            use = torch.remainder(pi, nt) < self.enclosed_cuts
+            use = torch.remainder(cut, nt) < self.enclosed_cuts
             if not self.enclosed_channels:
-                use = use & (torch.remainder(torch.div(pi, nt, rounding_mode="floor"), nm) == 0)
-            sel = pi[use]
+                use = use & (torch.remainder(torch.div(cut, nt, rounding_mode="floor"), nm) == 0)
+            sel = cut[use]
             above = torch.cat([above, ~above[sel]], dim=0)
-        plane, x1, y1, x2, y2, _ = component_boxes(above, self.wrap)
-        if holes:
-            hole = plane >= n_planes
-            # an enclosed region touches no border row (and, without wrap, no border column)
-            inner = (y1 > 0.0) & (y2 < float(h))
+            cut = torch.cat([cut, sel])
+            hole = torch.cat([hole, torch.ones_like(sel, dtype=torch.bool)])
+        return above, cut, hole
+
+    def _candidates(self, maps: List[Tensor], ks: List[int], cells: List[float]) -> Tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Boxes of the connected components of the candidate maps of some levels at every cut level.
+
+        Args:
+            maps: per level, its (B, M, h, w) candidate maps (:meth:`_level_maps`).
+            ks: the levels' 0-based pyramid indices.
+            cells: the levels' input pixels per cell.
+
+        Returns:
+            (image index (N,), map index (N,), level (N,), boxes (N, 4) xyxy in input pixels,
+            unclipped). Without wrap the planes of all levels are labelled in one pass, each level's
+            planes zero-padded to the largest level (padding joins nothing); with wrap level by level
+            (each level's columns are circular at its own width).
+        """
+        dev = maps[0].device
+        nm = maps[0].shape[1]
+        nt = self._thresholds(maps[0].dtype, dev).shape[0]
+        planes: List[Tensor] = []
+        cuts: List[Tensor] = []
+        holes: List[Tensor] = []
+        metas: List[Tensor] = []  # per plane: level index, h, w, cell
+        for j in range(len(maps)):
+            ab, cut, hole = self._cut_planes(maps[j])
+            planes.append(ab)
+            cuts.append(cut)
+            holes.append(hole)
+            meta = torch.tensor([float(ks[j]), float(ab.shape[1]), float(ab.shape[2]), cells[j]], dtype=maps[j].dtype, device=dev)
+            metas.append(meta.view(1, 4).expand(ab.shape[0], 4))
+        cut_all = torch.cat(cuts)
+        hole_all = torch.cat(holes)
+        meta_all = torch.cat(metas, dim=0)
+        if self.wrap or len(planes) == 1:
+            ps: List[Tensor] = []
+            bx: List[Tensor] = []
+            off = 0
+            for j in range(len(planes)):
+                pl, a1, b1, a2, b2, _ = component_boxes(planes[j], self.wrap)
+                ps.append(pl + off)
+                bx.append(torch.stack([a1, b1, a2, b2], dim=1))
+                off += planes[j].shape[0]
+            plane = torch.cat(ps)
+            box = torch.cat(bx, dim=0)
+        else:
+            hmax = max([p.shape[1] for p in planes])
+            wmax = max([p.shape[2] for p in planes])
+            # one unset column more: the row padding of the run search (no copy there)
+            big = torch.zeros(cut_all.shape[0], hmax, wmax + 1, dtype=torch.bool, device=dev)
+            off = 0
+            for j in range(len(planes)):
+                n = planes[j].shape[0]
+                big[off : off + n, : planes[j].shape[1], : planes[j].shape[2]] = planes[j]
+                off += n
+            plane, a1, b1, a2, b2, _ = component_boxes(big, False)
+            box = torch.stack([a1, b1, a2, b2], dim=1)
+        box = box.to(meta_all.dtype)
+        meta = meta_all[plane]
+        hole = hole_all[plane]
+        if self.enclosed_grow > 0.0 and self.enclosed_cuts > 0:
+            # an enclosed region touches no border row (and, without wrap, no border column) of its level
+            inner = (box[:, 1] > 0.0) & (box[:, 3] < meta[:, 1])
             if not self.wrap:
-                inner = inner & (x1 > 0.0) & (x2 < float(w))
+                inner = inner & (box[:, 0] > 0.0) & (box[:, 2] < meta[:, 2])
             keep = ~hole | inner
-            plane, x1, y1, x2, y2 = plane[keep], x1[keep], y1[keep], x2[keep], y2[keep]
-            d = (plane >= n_planes).to(x1.dtype) * self.enclosed_grow  # out to the outline's outer side
-            x1, y1, x2, y2 = x1 - d, y1 - d, x2 + d, y2 + d
-            plane = torch.where(plane >= n_planes, sel[(plane - n_planes).clamp(min=0)], plane)
-        mi = torch.div(plane, nt, rounding_mode="floor")
-        cell = float(self._pooling(g.shape[2], g.shape[3])) * self.factor ** (-k)  # input pixels per cell
-        boxes = torch.stack([x1, y1, x2, y2], dim=1).to(maps.dtype) * cell
-        return torch.div(mi, nm, rounding_mode="floor"), torch.remainder(mi, nm), boxes
+            plane, box, meta, hole = plane[keep], box[keep], meta[keep], hole[keep]
+            d = hole.to(box.dtype) * self.enclosed_grow  # out to the outline's outer side
+            box = box + torch.stack([-d, -d, d, d], dim=1)
+        mi = torch.div(cut_all[plane], nt, rounding_mode="floor")
+        boxes = box * meta[:, 3:4]
+        return torch.div(mi, nm, rounding_mode="floor"), torch.remainder(mi, nm), meta[:, 0].long(), boxes
 
     def _box_integral(self, fmap: Tensor, x1: Tensor, x2: Tensor, w_in: float, h_in: float) -> Tuple[Tensor, Tensor, Tensor, float]:
         """Integral image of (B, h, w) ``fmap`` cut to the image, with the boxes' x extents and the
@@ -694,14 +803,15 @@ class ProtoObjectProposer(nn.Module):
         bw = x2 - x1
         bh = y2 - y1
         ii, x1, x2, w_lim = self._box_integral(fmap, x1, x2, w_in, h_in)
-        inner = _box_sum(ii, b, x1, y1, x2, y2)
-        ia = (x2.clamp(0.0, w_lim) - x1.clamp(0.0, w_lim)) * (y2.clamp(0.0, h_in) - y1.clamp(0.0, h_in))
-        ox1 = x1 - self.ring * bw
-        ox2 = x2 + self.ring * bw
-        oy1 = y1 - self.ring * bh
-        oy2 = y2 + self.ring * bh
-        outer = _box_sum(ii, b, ox1, oy1, ox2, oy2)
-        oa = (ox2.clamp(0.0, w_lim) - ox1.clamp(0.0, w_lim)) * (oy2.clamp(0.0, h_in) - oy1.clamp(0.0, h_in))
+        n_box = x1.shape[0]
+        xs1 = torch.cat([x1, x1 - self.ring * bw])
+        xs2 = torch.cat([x2, x2 + self.ring * bw])
+        ys1 = torch.cat([y1, y1 - self.ring * bh])
+        ys2 = torch.cat([y2, y2 + self.ring * bh])
+        sums = _box_sum(ii, b.repeat(2), xs1, ys1, xs2, ys2).view(2, n_box)
+        areas = ((xs2.clamp(0.0, w_lim) - xs1.clamp(0.0, w_lim)) * (ys2.clamp(0.0, h_in) - ys1.clamp(0.0, h_in))).view(2, n_box)
+        inner, outer = sums[0], sums[1]
+        ia, oa = areas[0], areas[1]
         inside = inner / ia.clamp(min=1e-6)
         ring = (outer - inner).clamp(min=0.0) / (oa - ia).clamp(min=1e-6)
         c = 1.0 - ring / inside.clamp(min=1e-12)
@@ -727,34 +837,26 @@ class ProtoObjectProposer(nn.Module):
         ii, x1, x2, w_lim = self._box_integral(fmap, x1, x2, w_in, h_in)
         sw = (self.tight_frac * bw).clamp(min=1.0)
         sh = (self.tight_frac * bh).clamp(min=1.0)
-        xs1 = [x1, x1 - sw, x2 - sw, x2, x1, x1, x1, x1]
-        xs2 = [x1 + sw, x1, x2, x2 + sw, x2, x2, x2, x2]
-        ys1 = [y1, y1, y1, y1, y1, y1 - sh, y2 - sh, y2]
-        ys2 = [y2, y2, y2, y2, y1 + sh, y1, y2, y2 + sh]
-        means: List[Tensor] = []
-        areas: List[Tensor] = []
-        for j in range(8):
-            a1, a2 = xs1[j], xs2[j]
-            c1, c2 = ys1[j], ys2[j]
-            s = _box_sum(ii, b, a1, c1, a2, c2)
-            area = (a2.clamp(0.0, w_lim) - a1.clamp(0.0, w_lim)) * (c2.clamp(0.0, h_in) - c1.clamp(0.0, h_in))
-            means.append(s / area.clamp(min=1e-6))
-            areas.append(area)
-        t = torch.zeros_like(x1)
-        n = torch.zeros_like(x1)
-        for j in range(4):
-            # a side on the image border has no outside strip: it says nothing either way
-            seen = (areas[2 * j + 1] > 1e-6).to(x1.dtype)
-            t = t + seen * (1.0 - means[2 * j + 1] / means[2 * j].clamp(min=1e-12)).clamp(0.0, 1.0)
-            n = n + seen
-        # hollowness: the core (the box less its inside strips) against the strips' band; a uniform
-        # object is active at its outline only, a texture patch all over
-        whole = _box_sum(ii, b, x1, y1, x2, y2)
-        whole_a = (x2.clamp(0.0, w_lim) - x1.clamp(0.0, w_lim)) * (y2.clamp(0.0, h_in) - y1.clamp(0.0, h_in))
         cx1, cx2 = x1 + sw, torch.maximum(x2 - sw, x1 + sw)
         cy1, cy2 = y1 + sh, torch.maximum(y2 - sh, y1 + sh)
-        core = _box_sum(ii, b, cx1, cy1, cx2, cy2)
-        core_a = (cx2.clamp(0.0, w_lim) - cx1.clamp(0.0, w_lim)) * (cy2.clamp(0.0, h_in) - cy1.clamp(0.0, h_in))
+        # per side its inside and outside strip (left, right, top, bottom), then the whole box and
+        # its core (the box less the inside strips), all in one pass over the integral image
+        xs1 = torch.cat([x1, x1 - sw, x2 - sw, x2, x1, x1, x1, x1, x1, cx1])
+        xs2 = torch.cat([x1 + sw, x1, x2, x2 + sw, x2, x2, x2, x2, x2, cx2])
+        ys1 = torch.cat([y1, y1, y1, y1, y1, y1 - sh, y2 - sh, y2, y1, cy1])
+        ys2 = torch.cat([y2, y2, y2, y2, y1 + sh, y1, y2, y2 + sh, y2, cy2])
+        n_box = x1.shape[0]
+        sums = _box_sum(ii, b.repeat(10), xs1, ys1, xs2, ys2).view(10, n_box)
+        areas = ((xs2.clamp(0.0, w_lim) - xs1.clamp(0.0, w_lim)) * (ys2.clamp(0.0, h_in) - ys1.clamp(0.0, h_in))).view(10, n_box)
+        means = sums[:8] / areas[:8].clamp(min=1e-6)
+        # a side on the image border has no outside strip: it says nothing either way
+        seen = (areas[1:8:2] > 1e-6).to(x1.dtype)
+        t = (seen * (1.0 - means[1:8:2] / means[0:8:2].clamp(min=1e-12)).clamp(0.0, 1.0)).sum(dim=0)
+        n = seen.sum(dim=0)
+        # hollowness: the core against the strips' band; a uniform object is active at its outline
+        # only, a texture patch all over
+        whole, core = sums[8], sums[9]
+        whole_a, core_a = areas[8], areas[9]
         band = (whole - core).clamp(min=0.0) / (whole_a - core_a).clamp(min=1e-6)
         hollow = 1.0 - (core / core_a.clamp(min=1e-6)) / band.clamp(min=1e-12)
         hollow = torch.where(core_a > 1e-6, hollow, torch.zeros_like(hollow)).clamp(0.0, 1.0)
@@ -768,18 +870,30 @@ class ProtoObjectProposer(nn.Module):
             sel = torch.nonzero(bidx == i).squeeze(1)
             if sel.numel() == 0:
                 continue
-            # identical boxes (the same cut at several levels) have the same evidence: vote once,
-            # with their multiplicity
-            bx, inv, cnt = torch.unique(boxes[sel], dim=0, return_inverse=True, return_counts=True)
-            ev = torch.zeros(bx.shape[0], dtype=base.dtype, device=base.device).scatter_reduce(0, inv, base[sel], "amax", include_self=False)
-            iou = box_iou(bx, bx)
-            if self.wrap:
-                sh = torch.tensor([width, 0.0, width, 0.0], dtype=bx.dtype, device=bx.device)
-                iou = torch.maximum(iou, torch.maximum(box_iou(bx, bx + sh), box_iou(bx, bx - sh)))
-            wgt = torch.where(iou > self.vote_iou, iou, torch.zeros_like(iou))
-            v = torch.mv(wgt, ev * cnt.to(ev.dtype))
+            # IoU_ij <= min(A_i, A_j) / max(A_i, A_j): by increasing area, a block of rows meets
+            # only the columns whose areas lie within a factor vote_iou of its own (one band)
+            bx = boxes[sel]
+            area = (bx[:, 2] - bx[:, 0]) * (bx[:, 3] - bx[:, 1])
+            order = torch.argsort(area)
+            sb = bx[order]
+            se = base[sel][order]
+            sa = area[order].contiguous()
+            n = sb.shape[0]
+            v = torch.zeros_like(se)
+            t = max(self.vote_iou, 1e-6)
+            for r0 in range(0, n, 128):
+                r1 = min(n, r0 + 128)
+                lo = int(torch.searchsorted(sa, sa[r0 : r0 + 1] * t))
+                hi = int(torch.searchsorted(sa, sa[r1 - 1 : r1] / t, right=True))
+                iou = _pair_iou(sb[r0:r1], sb[lo:hi])
+                if self.wrap:
+                    sh = torch.tensor([width, 0.0, width, 0.0], dtype=bx.dtype, device=bx.device)
+                    iou = torch.maximum(iou, torch.maximum(_pair_iou(sb[r0:r1], sb[lo:hi] + sh), _pair_iou(sb[r0:r1], sb[lo:hi] - sh)))
+                # identical boxes (the same cut at several levels) each vote: the multiplicity counts
+                v[r0:r1] = torch.mv(iou.masked_fill_(iou <= self.vote_iou, 0.0), se[lo:hi])
             mx = v.max()
-            out[sel] = (v / torch.where(mx > 0, mx, torch.ones_like(mx)))[inv]
+            v = torch.zeros_like(v).index_put((order,), v)
+            out[sel] = v / torch.where(mx > 0, mx, torch.ones_like(mx))
         return out
 
     # ------------------------------------------------------------------- main
@@ -805,14 +919,21 @@ class ProtoObjectProposer(nn.Module):
             if self.wrap:
                 wm = self._seam_columns(ww, m, wm)
             total = self.region_maps(grouping, m, hm, wm, dt).sum(dim=1)
+            lmaps: List[Tensor] = []
+            ks: List[int] = []
+            cells: List[float] = []
             for k in range(min(self.levels, len(grouping))):
-                bi, so, bx = self._level_candidates(grouping[k].to(dt), k)
-                bidxs.append(bi)
-                sources.append(so)
-                lvls.append(torch.full_like(bi, k))
-                cands.append(bx)
+                g = grouping[k].to(dt)
+                lmaps.append(self._level_maps(g))
+                ks.append(k)
+                cells.append(float(self._pooling(g.shape[2], g.shape[3])) * self.factor ** (-k))  # input pixels per cell
+            bi, so, lv, bx = self._candidates(lmaps, ks, cells)
+            bidxs.append(bi)
+            sources.append(so)
+            lvls.append(lv)
+            cands.append(bx)
             g0 = grouping[0].to(dt)
-            tight_map = self._level_maps(g0)[:, 0]
+            tight_map = lmaps[0][:, 0]  # the finest level's channel sum (pooled, divided by its maximum)
             tight_cell = float(self._pooling(g0.shape[2], g0.shape[3]))
         else:
             m = self.collapse_level - 1
@@ -820,10 +941,10 @@ class ProtoObjectProposer(nn.Module):
             if self.wrap:
                 sal = sal[..., : self._seam_columns(ww, m, sal.shape[-1])]
             sal = sal - sal.amin(dim=(2, 3), keepdim=True)
-            bi, so, bx = self._level_candidates(sal, m)
+            bi, so, lv, bx = self._candidates([self._level_maps(sal)], [m], [float(self._pooling(sal.shape[2], sal.shape[3])) * self.factor ** (-m)])
             bidxs.append(bi)
             sources.append(so)
-            lvls.append(torch.full_like(bi, m))
+            lvls.append(lv)
             cands.append(bx)
             total = sal[:, 0]
             tight_map = total
