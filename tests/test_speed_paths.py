@@ -201,3 +201,23 @@ def test_subchannel_groups_give_the_same_maps(name):
     assert torch.allclose(got.saliency, want.saliency, rtol=0, atol=1e-14 * float(want.saliency.abs().max()))
     for a, b in zip(got.grouping, want.grouping):
         assert torch.allclose(a, b, rtol=0, atol=1e-14 * max(float(b.abs().max()), 1e-300))
+
+
+@pytest.mark.parametrize("name", ["russell2014", "avsm1"])
+def test_level_bank_map_groups_give_the_same_maps(name):
+    """Large levels run the level bank over groups of input maps (memory); forcing one map per
+    group on a frame whose levels take the FFT path gives the same maps."""
+    m = avsm_torch.create_model(name, dtype="float64")
+    x = torch.rand(1, 3, 96, 128, generator=torch.Generator().manual_seed(6), dtype=torch.float64)
+    kw = {} if name == "russell2014" else {"next_frame": torch.roll(x, 2, -1)}
+    bank = m.core.level_bank
+    level = torch.zeros(1, 5, 96, 128, dtype=torch.float64)
+    with torch.no_grad():
+        want = m(x, **kw)
+        assert bank.maps_per_group(level) == 5
+        bank.bank_bytes = 1
+        assert bank.maps_per_group(level) == 1
+        got = m(x, **kw)
+    assert torch.allclose(got.saliency, want.saliency, rtol=0, atol=1e-14 * float(want.saliency.abs().max()))
+    for a, b in zip(got.grouping, want.grouping):
+        assert torch.allclose(a, b, rtol=0, atol=1e-14 * max(float(b.abs().max()), 1e-300))

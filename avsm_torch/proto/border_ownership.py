@@ -180,16 +180,20 @@ class BorderOwnership(nn.Module):
             offset = 0
             for l in range(k):
                 offset += sizes[l][0] * sizes[l][1]
-            cols: List[Tensor] = []
+            rows = 0
+            for hw in sizes:
+                rows += hw[0] * hw[1]
+            # int32 (half the memory of int64) where the table's rows allow; built column by
+            # column, so that only one level's int64 indices exist besides it
+            idx = torch.empty(hk * wk, len(sizes) - k, dtype=torch.int32 if rows < 2**31 else torch.int64, device=device)
             like = torch.zeros(1, device=device)  # tells the resize cache the device
             for l in range(k, len(sizes)):
                 hl, wl = sizes[l][0], sizes[l][1]
                 r = self.resize._index(hl, hk, float(hk) / float(hl), like)
                 c = self.resize._index(wl, wk, float(wk) / float(wl), like)
-                cols.append((r.view(-1, 1) * wl + c.view(1, -1)).reshape(-1) + offset)
+                idx[:, l - k] = (r.view(-1, 1) * wl + c.view(1, -1)).reshape(-1) + offset
                 offset += hl * wl
-            idx = torch.stack(cols, 1)
-            self._cache[key] = idx.int() if offset < 2**31 else idx  # half the memory of int64
+            self._cache[key] = idx
         return self._cache[key]
 
     def side_table(self, light: List[Tensor], dark: List[Tensor]) -> SideTable:

@@ -23,11 +23,16 @@ from torch import Tensor, nn
 from ..precision import register_fixed
 from ..ops.conv import correlate2d
 from ..ops.spectral_bank import SpectralBank
-from ..ops.tracing import portable_ops
+from ..ops.tracing import is_tracing, portable_ops
 from .centre_surround import CentreSurround
 from .edges import EdgeEnergy
 
-__all__ = ["LevelFilterBank"]
+__all__ = ["LevelFilterBank", "BANK_BYTES"]
+
+#: Bound on the correlations held at once (bytes): levels whose maps' correlations (1 + 2·n_orient
+#: planes per map) would exceed it run a group of maps at a time. At 3840×1920 the first level's
+#: correlations of avsm1's seven maps take 1.9 GB in one piece, 0.26 GB a map.
+BANK_BYTES = 512 * 2**20
 
 
 def _centred_bank(kernels: List[Tensor], kh: int, kw: int) -> Tensor:
@@ -78,16 +83,50 @@ class LevelFilterBank(nn.Module):
         self.n_orient = edges.n_orient
         self.pad_h = kh // 2
         self.pad_w = kw // 2
+        self.bank_bytes = BANK_BYTES
+
+    def maps_per_group(self, p: Tensor) -> int:
+        """Input maps whose correlations are held at once: all of them unless they would exceed
+        ``bank_bytes`` (never while a graph is captured: one group, static shapes)."""
+        u = p.shape[1]
+        if is_tracing():
+            return u
+        per_map = p.shape[0] * self.weight.shape[0] * p.shape[2] * p.shape[3] * p.element_size()
+        return max(1, min(u, int(self.bank_bytes // max(per_map, 1))))
+
+    def _correlate(self, x: Tensor, fft: bool) -> Tensor:
+        if fft:
+            return self.spectral(x, "valid")
+        return correlate2d(x, self.weight)
+
+    def _group(self, xs: Tensor, fft: bool, dog: Tensor, c: Tensor) -> None:
+        """DoG correlations and edge energies of a group of padded maps xs (B, G, H', W'),
+        written into ``dog`` (B, G, H, W) and ``c`` (B, G, n_orient, H, W)."""
+        b, g = xs.shape[0], xs.shape[1]
+        r = self._correlate(xs.reshape(b * g, 1, xs.shape[-2], xs.shape[-1]), fft)
+        r = r.reshape(b, g, -1, dog.shape[-2], dog.shape[-1])
+        dog.copy_(r[:, :, 0])
+        c.copy_(self.edges(r[:, :, 1:]))
 
     def forward(self, p: Tensor) -> Tuple[Tensor, Tensor]:
         b, u, h, w = p.shape[0], p.shape[1], p.shape[2], p.shape[3]
         x = F.pad(p.reshape(b * u, 1, h, w), [self.pad_w, self.pad_w, self.pad_h, self.pad_h], mode="replicate")
         fft = self.fft == "always" or (self.fft == "auto" and min(h, w) >= self.fft_min_side)
         fft = fft and not portable_ops()  # ONNX has no complex FFT: the direct correlation
-        if fft:
-            r = self.spectral(x, "valid").reshape(b, u, -1, h, w)
+        step = self.maps_per_group(p)
+        if step >= u:
+            r = self._correlate(x, fft).reshape(b, u, -1, h, w)
+            dog = r[:, :, 0]
+            c = self.edges(r[:, :, 1:])
         else:
-            r = correlate2d(x, self.weight).reshape(b, u, -1, h, w)
+            # a group of maps at a time: at the sizes that need it the bank transforms plane by
+            # plane in either case, so the values are the same, at a fraction of the memory
+            xs = x.reshape(b, u, x.shape[-2], x.shape[-1])
+            dog = torch.empty(b, u, h, w, dtype=p.dtype, device=p.device)
+            c = torch.empty(b, u, self.n_orient, h, w, dtype=p.dtype, device=p.device)
+            for u0 in range(0, u, step):
+                u1 = min(u, u0 + step)
+                self._group(xs[:, u0:u1], fft, dog[:, u0:u1], c[:, u0:u1])
         if self.n_ori > 0:
             xo = x.reshape(b, u, x.shape[-2], x.shape[-1])[:, self.ori_map : self.ori_map + 1]
             if fft:
@@ -95,5 +134,5 @@ class LevelFilterBank(nn.Module):
             else:
                 ori = correlate2d(xo, self.ori_weight)
         else:
-            ori = r[:, 0, :0]
-        return self.cs(r[:, :, 0], ori), self.edges(r[:, :, 1:])
+            ori = dog[:, :0]
+        return self.cs(dog, ori), c
