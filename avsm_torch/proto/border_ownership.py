@@ -196,11 +196,13 @@ class BorderOwnership(nn.Module):
             self._cache[key] = idx
         return self._cache[key]
 
-    def side_table(self, light: List[Tensor], dark: List[Tensor]) -> SideTable:
+    def side_table(self, light: List[Tensor], dark: List[Tensor], buffer: Optional[Tensor] = None) -> SideTable:
         """Weighted side products base^(l-1) · V^l of every level, as one pixel table (a row per
         pixel of every level, in level order; a column per plane). Each level's products are
         computed and written into the table in turn, so only one level's worth exists outside
-        it at a time."""
+        it at a time. ``buffer``: the table of an earlier pass whose values are no longer needed;
+        its memory is reused where large enough and no gradient is recorded (at 3840×1920 a
+        fresh table is 0.5 GB of new pages per group of sub-channels)."""
         levels = len(light)
         lead = [int(d) for d in light[0].shape[:-2]]
         planes = lead[0] * lead[1] * self.weight.shape[0]
@@ -208,7 +210,16 @@ class BorderOwnership(nn.Module):
         rows = 0
         for hw in sizes:
             rows += hw[0] * hw[1]
-        table = torch.empty(rows, planes, dtype=light[0].dtype, device=light[0].device)
+        if (
+            buffer is not None
+            and not torch.is_grad_enabled()
+            and buffer.numel() >= rows * planes
+            and buffer.dtype == light[0].dtype
+            and buffer.device == light[0].device
+        ):
+            table = buffer.reshape(-1)[: rows * planes].view(rows, planes)
+        else:
+            table = torch.empty(rows, planes, dtype=light[0].dtype, device=light[0].device)
         offset = 0
         for l in range(levels):
             n_px = sizes[l][0] * sizes[l][1]

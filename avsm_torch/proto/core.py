@@ -6,7 +6,7 @@ sub-channels travel together in the channel dimension; loops run over pyramid le
 """
 from __future__ import annotations
 
-from typing import List, NamedTuple, Sequence, Tuple
+from typing import List, NamedTuple, Optional, Sequence, Tuple
 
 import torch
 from torch import Tensor, nn
@@ -284,6 +284,7 @@ class ProtoObjectCore(nn.Module):
         # ownership and grouping) fits in ``chunk_bytes``; on ordinary frames in one group.
         n_sub = cs[0].shape[1]
         step = self.subchannels_per_pass(cs[0])
+        spare: Optional[Tensor] = None  # the last pass's side table, whose memory the next reuses
         for s0 in range(0, n_sub, step):
             s1 = min(n_sub, s0 + step)
             light: List[Tensor] = []
@@ -294,7 +295,7 @@ class ProtoObjectCore(nn.Module):
                 light.append(lt)
                 dark.append(dk)
             with torch.autograd.profiler.record_function("avsm.border_ownership"):
-                side = self.bo.side_table(light, dark)
+                side = self.bo.side_table(light, dark, spare)
             light.clear()
             dark.clear()
             source = self.sub_source[s0:s1]
@@ -337,6 +338,7 @@ class ProtoObjectCore(nn.Module):
                 with torch.autograd.profiler.record_function("avsm.normalization"):
                     g = itti_normalize(g, self.norm_m)
                     per_level[k] = per_level[k].index_add(1, channel, g)
+            spare = side.table
         cs.clear()
         edges.clear()
         with torch.autograd.profiler.record_function("avsm.merge"):
