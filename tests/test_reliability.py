@@ -75,13 +75,16 @@ def _staged_files(out: Path) -> List[Path]:
 
 @pytest.fixture(scope="module")
 def media(tmp_path_factory):
-    """A 4-frame and a 30-frame 32x64 clip, first-order ambisonics, a NaN recording, an image."""
+    """A 4-frame and a 30-frame 32x64 clip, a 30-frame 192x384 clip (a run that lasts several
+    seconds on any machine: 32x64 frames ran at 13 frames/s on a fast one, so that run ended
+    before a second process had even imported torch), first-order ambisonics, a NaN recording,
+    an image."""
     d = tmp_path_factory.mktemp("media")
     rng = np.random.default_rng(3)
-    for name, n in (("clip.mp4", 4), ("long.mp4", 30)):
-        with VideoWriter(d / name, 10.0, (32, 64)) as vw:
+    for name, n, (h, w) in (("clip.mp4", 4, (32, 64)), ("long.mp4", 30, (32, 64)), ("busy.mp4", 30, (192, 384))):
+        with VideoWriter(d / name, 10.0, (h, w)) as vw:
             for _ in range(n):
-                vw.write(rng.integers(0, 255, (32, 64, 3), dtype=np.uint8))
+                vw.write(rng.integers(0, 255, (h, w, 3), dtype=np.uint8))
     sf.write(str(d / "foa.wav"), 0.1 * rng.standard_normal((4410 * 30, 4)).astype(np.float32), 44100, subtype="FLOAT")
     bad = 0.1 * rng.standard_normal((4410 * 4, 4)).astype(np.float32)
     bad[4410 * 2 + 7, 1] = np.nan  # the third frame's hop
@@ -168,18 +171,18 @@ def test_empty_out_is_refused(media, tmp_path):
 # -------------------------------------------------------------- 2. one run per folder
 def test_second_run_into_a_busy_folder_fails_at_once_naming_the_first(media, tmp_path):
     out = tmp_path / "o"
-    a = _start("run", media / "long.mp4", "--audio", media / "foa.wav", "--out", out, "--save-maps")
+    a = _start("run", media / "busy.mp4", "--audio", media / "foa.wav", "--out", out, "--save-maps")
     _wait_for(lambda: (out / LOCK_NAME).exists(), proc=a)
     t0 = time.monotonic()
     rc, _, se = _cli("run", media / "clip.mp4", "--audio", media / "foa.wav", "--out", out, "--save-maps")
     waited = time.monotonic() - t0
     assert rc == 1, se
-    assert f"is in use by another avsm run (pid {a.pid}" in se and "long.mp4" in se, se
+    assert f"is in use by another avsm run (pid {a.pid}" in se and "busy.mp4" in se, se
     assert a.poll() is None, f"the first run ended before the second gave up ({waited:.1f} s)"
     so_a, se_a = a.communicate(timeout=600)
     assert a.returncode == 0, se_a
     s = json.loads((out / "summary.json").read_text())
-    assert s["frames"] == 30 and s["video"]["path"].endswith("long.mp4")
+    assert s["frames"] == 30 and s["video"]["path"].endswith("busy.mp4")
     assert np.load(out / "avsm1.npy").shape[0] == 30
     assert not (out / LOCK_NAME).exists() and not list(out.glob(STAGING_PREFIX + "*"))
 
