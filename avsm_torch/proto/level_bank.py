@@ -94,41 +94,34 @@ class LevelFilterBank(nn.Module):
         per_map = p.shape[0] * self.weight.shape[0] * p.shape[2] * p.shape[3] * p.element_size()
         return max(1, min(u, int(self.bank_bytes // max(per_map, 1))))
 
-    def _correlate(self, x: Tensor, fft: bool) -> Tensor:
-        if fft:
-            return self.spectral(x, "valid")
-        return correlate2d(x, self.weight)
-
-    def _group(self, xs: Tensor, fft: bool, dog: Tensor, c: Tensor) -> None:
-        """DoG correlations and edge energies of a group of padded maps xs (B, G, H', W'),
-        written into ``dog`` (B, G, H, W) and ``c`` (B, G, n_orient, H, W)."""
+    def _dog_and_edges(self, xs: Tensor, fft: bool) -> Tuple[Tensor, Tensor]:
+        """DoG correlations (B, G, H, W) and edge energies (B, G, n_orient, H, W) of padded maps
+        xs (B, G, H', W'). The DoG plane is copied out, so the correlations are freed on return."""
         b, g = xs.shape[0], xs.shape[1]
-        r = self._correlate(xs.reshape(b * g, 1, xs.shape[-2], xs.shape[-1]), fft)
-        r = r.reshape(b, g, -1, dog.shape[-2], dog.shape[-1])
-        dog.copy_(r[:, :, 0])
-        c.copy_(self.edges(r[:, :, 1:]))
+        x = xs.reshape(b * g, 1, xs.shape[-2], xs.shape[-1])
+        r = self.spectral(x, "valid") if fft else correlate2d(x, self.weight)
+        r = r.reshape(b, g, -1, xs.shape[-2] - 2 * self.pad_h, xs.shape[-1] - 2 * self.pad_w)
+        return r[:, :, 0].contiguous(), self.edges(r[:, :, 1:])
 
     def forward(self, p: Tensor) -> Tuple[Tensor, Tensor]:
         b, u, h, w = p.shape[0], p.shape[1], p.shape[2], p.shape[3]
         x = F.pad(p.reshape(b * u, 1, h, w), [self.pad_w, self.pad_w, self.pad_h, self.pad_h], mode="replicate")
         fft = self.fft == "always" or (self.fft == "auto" and min(h, w) >= self.fft_min_side)
         fft = fft and not portable_ops()  # ONNX has no complex FFT: the direct correlation
+        xs = x.reshape(b, u, x.shape[-2], x.shape[-1])
         step = self.maps_per_group(p)
         if step >= u:
-            r = self._correlate(x, fft).reshape(b, u, -1, h, w)
-            dog = r[:, :, 0]
-            c = self.edges(r[:, :, 1:])
+            dog, c = self._dog_and_edges(xs, fft)
         else:
             # a group of maps at a time: at the sizes that need it the bank transforms plane by
             # plane in either case, so the values are the same, at a fraction of the memory
-            xs = x.reshape(b, u, x.shape[-2], x.shape[-1])
             dog = torch.empty(b, u, h, w, dtype=p.dtype, device=p.device)
             c = torch.empty(b, u, self.n_orient, h, w, dtype=p.dtype, device=p.device)
             for u0 in range(0, u, step):
                 u1 = min(u, u0 + step)
-                self._group(xs[:, u0:u1], fft, dog[:, u0:u1], c[:, u0:u1])
+                dog[:, u0:u1], c[:, u0:u1] = self._dog_and_edges(xs[:, u0:u1], fft)
         if self.n_ori > 0:
-            xo = x.reshape(b, u, x.shape[-2], x.shape[-1])[:, self.ori_map : self.ori_map + 1]
+            xo = xs[:, self.ori_map : self.ori_map + 1]
             if fft:
                 ori = self.ori_spectral(xo, "valid").reshape(b, -1, h, w)
             else:
