@@ -130,6 +130,7 @@ def test_fused_level_path_gives_the_eager_maps(monkeypatch, dtype, band_bytes):
 
     monkeypatch.setattr(pixelwise, "compiled", lambda: {"bo_winners": pixelwise.bo_winners, "grouping_planes": pixelwise.grouping_planes})
     m = avsm_torch.create_model("avsm1", dtype=dtype)
+    m.core.native = False  # the native kernels precede the compiled chains
     x = torch.rand(1, 3, 72, 100, generator=torch.Generator().manual_seed(7), dtype=getattr(torch, dtype))
     kw = {"next_frame": torch.roll(x, 2, -1)}
     with torch.no_grad():
@@ -148,6 +149,7 @@ def test_compiled_model_equals_eager():
     eager = avsm_torch.create_model("russell2014")
     comp = avsm_torch.create_model("russell2014", compile=True)
     assert comp.core.fused
+    eager.core.native = comp.core.native = False  # the inductor chains, against the torch operators
     for h, w in [(64, 96), (56, 120)]:
         x = torch.rand(1, 3, h, w, generator=torch.Generator().manual_seed(h))
         with torch.no_grad():

@@ -11,7 +11,7 @@ from typing import List, NamedTuple, Optional, Sequence, Tuple
 import torch
 from torch import Tensor, nn
 
-from . import pixelwise
+from . import native, pixelwise
 from .border_ownership import BorderOwnership, SideTable
 from .centre_surround import CentreSurround
 from .edges import EdgeEnergy
@@ -196,6 +196,8 @@ class ProtoObjectCore(nn.Module):
         self.fused_band_bytes = FUSED_BAND_BYTES
         #: run the pixel-local chains through their compiled forms (set by ``compile=True``)
         self.fused = False
+        #: run them through the native kernels (:mod:`~avsm_torch.proto.native`) where they apply
+        self.native = native.available()
 
     def subchannels_per_pass(self, level1: Tensor) -> int:
         """How many sub-channels one pass of border ownership and grouping takes, so that its
@@ -216,6 +218,33 @@ class ProtoObjectCore(nn.Module):
         """The compiled chains run in eager calls of a ``compile=True`` model (default w_opp),
         never inside a captured graph (export, ONNX)."""
         return self.fused and self.bo.fast and not is_tracing()
+
+    @torch.jit.unused
+    def _native_here(self, edge: Tensor) -> bool:
+        """The native kernels run in eager CPU calls without autograd (default w_opp), never
+        inside a captured graph; they precede the compiled chains, being faster."""
+        if not (self.native and self.bo.fast) or is_tracing() or edge.device.type != "cpu":
+            return False
+        if edge.dtype not in (torch.float32, torch.float64):
+            return False
+        return not (torch.is_grad_enabled() and edge.requires_grad)
+
+    @torch.jit.unused
+    def _level_native(self, side: SideTable, k: int, edge: Tensor, source: Tensor) -> Tensor:
+        """Grouping G of level k, (B, S, H_k, W_k), through the native kernels: the same bits as
+        the eager blocks."""
+        sizes = side.sizes
+        h_k, w_k = sizes[k][0], sizes[k][1]
+        if k < len(sizes) - 1:
+            bag = self.bo._bag_index(sizes, k, edge.device)
+            start = 0
+        else:
+            bag = torch.empty(h_k * w_k, 0, dtype=torch.int32)
+            start = side.table.shape[0] - h_k * w_k
+        with torch.autograd.profiler.record_function("avsm.border_ownership"):
+            idx, dw, bpw, bmw, c = native.bo_winners(side.table, bag, start, w_k, edge, source, side.lead[:2], self.bo.n_orient, self.bo.alpha)
+        with torch.autograd.profiler.record_function("avsm.grouping"):
+            return self.grouping.group_fused(idx, dw, bpw, bmw, c, native.grouping_planes)
 
     @torch.jit.unused
     def _level_fused(self, table: Tensor, sizes: List[List[int]], lead_: List[int], k: int, edge: Tensor, source: Tensor) -> Tensor:
@@ -304,8 +333,11 @@ class ProtoObjectCore(nn.Module):
                 h_k, w_k = edges[k].shape[-2], edges[k].shape[-1]
                 rows = self.band_rows(s1 - s0, edges[k])
                 if not torch.jit.is_scripting():  # TorchScript compiles only the eager path
-                    if self._fused_here():
-                        g = self._level_fused(side.table, side.sizes, side.lead, k, edges[k], source)
+                    if self._native_here(edges[k]) or self._fused_here():
+                        if self._native_here(edges[k]):
+                            g = self._level_native(side, k, edges[k], source)
+                        else:
+                            g = self._level_fused(side.table, side.sizes, side.lead, k, edges[k], source)
                         with torch.autograd.profiler.record_function("avsm.normalization"):
                             g = itti_normalize(g, self.norm_m)
                             per_level[k] = per_level[k].index_add(1, channel, g)

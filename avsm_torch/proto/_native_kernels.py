@@ -1,0 +1,116 @@
+"""numba kernels of :mod:`avsm_torch.proto.native` (imported on first use: it imports numba)."""
+import numba
+import numpy as np
+from numba import njit, prange
+
+__all__ = ["bo_wta", "planes"]
+
+
+@njit(parallel=True, cache=True, nogil=True, boundscheck=False)
+def bo_wta(table, bag, start, w, edge, source, alpha, one, zero, n, idx_out, dw_out, bp_out, bm_out, cpart):  # pragma: no cover - compiled
+    b_n = idx_out.shape[0]
+    s_n = idx_out.shape[1]
+    q_n = table.shape[1]
+    n_planes = 2 * n
+    h = idx_out.shape[2] // w
+    nb = bag.shape[1]
+    for y in prange(h):
+        acc = np.empty((w, q_n), table.dtype)
+        acc_t = np.empty((q_n, w), table.dtype)
+        best = np.empty(w, table.dtype)
+        bpw = np.empty(w, table.dtype)
+        bmw = np.empty(w, table.dtype)
+        won = np.empty(w, np.int64)
+        p0 = y * w
+        # cross-scale sum: the bag of table rows of every pixel of the row, in level order
+        for x in range(w):
+            if nb == 0:
+                r = start + p0 + x
+                for q in range(q_n):
+                    acc[x, q] = table[r, q]
+            else:
+                r = bag[p0 + x, 0]
+                for q in range(q_n):
+                    acc[x, q] = table[r, q]
+                for j in range(1, nb):
+                    r = bag[p0 + x, j]
+                    for q in range(q_n):
+                        acc[x, q] += table[r, q]
+        for q in range(q_n):
+            for x in range(w):
+                acc_t[q, x] = acc[x, q]
+        for b in range(b_n):
+            for s in range(s_n):
+                base = (b * s_n + s) * n_planes
+                m = source[s]
+                for o in range(n):
+                    sa = acc_t[base + o]
+                    sb = acc_t[base + n + o]
+                    ed = edge[b, m, o]
+                    for x in range(w):
+                        t1 = sa[x] + sb[x]
+                        t2 = sb[x] - sa[x]
+                        if alpha != one:
+                            t1 = t1 * alpha
+                            t2 = t2 * alpha
+                        e = ed[p0 + x]
+                        p1 = (t1 + one) * e
+                        p2 = (t2 + one) * e
+                        m2 = (-t2 + one) * e
+                        m1 = (-t1 + one) * e
+                        p1 = p1 if p1 > zero else zero
+                        p2 = p2 if p2 > zero else zero
+                        m2 = m2 if m2 > zero else zero
+                        m1 = m1 if m1 > zero else zero
+                        bp = p1 + p2
+                        bm = m2 + m1
+                        mag = abs(bp - bm)
+                        if o == 0:
+                            best[x] = mag
+                            bpw[x] = bp
+                            bmw[x] = bm
+                            won[x] = 0
+                        else:
+                            # strict '>': ties keep the lowest orientation
+                            gt = mag > best[x]
+                            best[x] = mag if gt else best[x]
+                            bpw[x] = bp if gt else bpw[x]
+                            bmw[x] = bm if gt else bmw[x]
+                            won[x] = o if gt else won[x]
+                i = b * s_n + s
+                for c in range(n_planes):
+                    cpart[y, i, c] = zero
+                for x in range(w):
+                    d = bpw[x] - bmw[x]
+                    idx_out[b, s, p0 + x] = won[x]
+                    dw_out[b, s, p0 + x] = d
+                    bp_out[b, s, p0 + x] = bpw[x]
+                    bm_out[b, s, p0 + x] = bmw[x]
+                    if d > zero:
+                        if bmw[x] > cpart[y, i, won[x]]:
+                            cpart[y, i, won[x]] = bmw[x]
+                    elif d < zero:
+                        if bpw[x] > cpart[y, i, n + won[x]]:
+                            cpart[y, i, n + won[x]] = bpw[x]
+
+
+@njit(parallel=True, cache=True, nogil=True, boundscheck=False)
+def planes(idx, dw, n, zero, out):  # pragma: no cover - compiled
+    items = dw.shape[0]
+    h = dw.shape[1]
+    w = dw.shape[2]
+    fh = out.shape[2]
+    fw = out.shape[3]
+    for t in prange(items * fh):
+        i = t // fh
+        y = t - i * fh
+        for c in range(2 * n):
+            for x in range(fw):
+                out[i, c, y, x] = zero
+        if y < h:
+            for x in range(w):
+                d = dw[i, y, x]
+                if d > zero:
+                    out[i, idx[i, y, x], y, x] = d
+                elif d < zero:
+                    out[i, n + idx[i, y, x], y, x] = -d

@@ -1,0 +1,148 @@
+"""The pixel-local chains of border ownership and grouping as native (numba) kernels.
+
+Between its correlations each level runs, per sub-channel and pixel, the cross-scale sum of the
+side products, the BO responses B± of four orientations, the winner-take-all over them, the
+inhibitory padding values of the grouping cells and the cells' input planes. As torch operators
+that is about thirty passes over 9 sub-channels × 8 planes of every level, each reading and
+writing memory (≈ 40 % of a frame's time). :func:`bo_winners` does all of it in one pass over
+the level's pixels, a row at a time per thread, with the row's values in cache;
+:func:`grouping_planes` writes the cells' input planes into their zero-padded transform buffer.
+
+The arithmetic is the torch path's operation for operation, in the maps' own precision
+(:meth:`~avsm_torch.proto.border_ownership.BorderOwnership.cross_scale_pixels` sums the levels in
+the same order, :meth:`~avsm_torch.proto.border_ownership.BorderOwnership.responses`,
+:meth:`~avsm_torch.proto.grouping.Grouping.winners` and ``group``), with no fast-math, so the
+results are the same bits in float32 and float64 (tested): ties of the winner-take-all break the
+same way.
+
+The kernels need numba (a dependency of the package); they are compiled on first use (a few
+seconds per precision, cached on disk for later processes). ``AVSM_NATIVE=0`` in the environment,
+or ``core.native = False`` on a :class:`~avsm_torch.proto.core.ProtoObjectCore`, keeps the torch
+operators. They run on CPU tensors without autograd; CUDA, gradients, TorchScript and exported
+graphs use the torch path.
+"""
+from __future__ import annotations
+
+import importlib.util
+import os
+import threading
+from typing import Any, Dict, List, Tuple
+
+import numpy as np
+import torch
+from torch import Tensor
+
+__all__ = ["available", "bo_winners", "grouping_planes"]
+
+_KERNELS: Dict[str, Any] = {}
+_LOCK = threading.Lock()
+
+
+def available() -> bool:
+    """True where numba is installed and ``AVSM_NATIVE`` is not ``0``."""
+    if os.environ.get("AVSM_NATIVE", "1").strip().lower() in ("0", "false", "no", "off"):
+        return False
+    return importlib.util.find_spec("numba") is not None
+
+
+def _build() -> Dict[str, Any]:
+    """Compile (or load from numba's cache) the kernels; once per process."""
+    if _KERNELS:
+        return _KERNELS
+    from . import _native_kernels
+
+    _KERNELS["bo_wta"] = _native_kernels.bo_wta
+    _KERNELS["planes"] = _native_kernels.planes
+    _KERNELS["numba"] = _native_kernels.numba
+    return _KERNELS
+
+
+def _threads(kernels: Dict[str, Any]) -> None:
+    numba = kernels["numba"]
+    numba.set_num_threads(max(1, min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)))
+
+
+def bo_winners(
+    table: Tensor, bag: Tensor, start: int, w: int, edge: Tensor, source: Tensor, lead: List[int], n: int, alpha: float
+) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+    """Cross-scale sums, BO responses, winner-take-all and inhibitory padding values of a level.
+
+    Args:
+        table: (R, B·S·2n) the side table (:class:`~avsm_torch.proto.border_ownership.SideTable`),
+            pixel-major, contiguous; per plane (b, s) first ½(K⁺+K⁻)⋆(L−D) per orientation,
+            then ½(K⁺−K⁻)⋆(L+D).
+        bag: (H·W, L − k) int32/int64 table rows summed for each pixel of the level, in level
+            order; (H·W, 0) for the last level, whose pixels are the rows ``start ..``.
+        start: first table row of the level (used when ``bag`` has no columns).
+        w: the level's width W.
+        edge: (B, U, n, H, W) edge energy of every input map.
+        source: (S,) input map of each sub-channel.
+        lead: [B, S].
+        n: orientations.
+        alpha: BO gain.
+
+    Returns:
+        idx (B, S, 1, H, W) int64 winning orientation (ties: lowest index); its δ, B⁺ and B⁻,
+        each (B, S, 1, H, W); c (B·S, 2n): per orientation the largest B⁻ where it wins with
+        δ > 0, then the largest B⁺ where it wins with δ < 0 (0 where it never does).
+    """
+    kernels = _build()
+    b, s = lead[0], lead[1]
+    h = edge.shape[-2]
+    dtype = table.dtype
+    np_dtype = np.float64 if dtype == torch.float64 else np.float32
+    e = edge.contiguous().view(edge.shape[0], edge.shape[1], n, h * w)
+    idx = torch.empty(b, s, 1, h, w, dtype=torch.int64)
+    dw = torch.empty(b, s, 1, h, w, dtype=dtype)
+    bpw = torch.empty_like(dw)
+    bmw = torch.empty_like(dw)
+    cpart = torch.empty(h, b * s, 2 * n, dtype=dtype)
+    flat = [b, s, h * w]
+    with _LOCK:  # numba's thread pool takes one caller at a time
+        _threads(kernels)
+        kernels["bo_wta"](
+            table.contiguous().numpy(),
+            bag.contiguous().numpy(),
+            int(start),
+            int(w),
+            e.numpy(),
+            source.contiguous().numpy(),
+            np_dtype(alpha),
+            np_dtype(1.0),
+            np_dtype(0.0),
+            int(n),
+            idx.view(flat).numpy(),
+            dw.view(flat).numpy(),
+            bpw.view(flat).numpy(),
+            bmw.view(flat).numpy(),
+            cpart.numpy(),
+        )
+    return idx, dw, bpw, bmw, cpart.amax(0)
+
+
+def grouping_planes(idx: Tensor, dw: Tensor, n: int, fh: int, fw: int) -> Tensor:
+    """The grouping cells' interior input planes in a zero-padded transform buffer.
+
+    Args:
+        idx, dw: (B, S, 1, h, w) winning orientation (int64) and its δ.
+        n: orientations.
+        fh, fw: transform size (>= h, w).
+
+    Returns:
+        (B·S, 2n, fh, fw): δ on the winner's G⁺ plane where δ > 0, −δ on its G⁻ plane where
+        δ < 0, zero elsewhere and in the padding (:func:`~avsm_torch.proto.pixelwise.grouping_planes`).
+    """
+    kernels = _build()
+    b, s, h, w = dw.shape[0], dw.shape[1], dw.shape[-2], dw.shape[-1]
+    out = torch.empty(b * s, 2 * n, fh, fw, dtype=dw.dtype)
+    zero = np.float64(0.0) if dw.dtype == torch.float64 else np.float32(0.0)
+    with _LOCK:
+        _threads(kernels)
+        kernels["planes"](
+            idx.reshape(b * s, h, w).contiguous().numpy(),
+            dw.reshape(b * s, h, w).contiguous().numpy(),
+            int(n),
+            zero,
+            out.numpy(),
+        )
+    return out

@@ -1,0 +1,126 @@
+"""The native (numba) kernels of the core's pixel-local chains give the torch operators' maps, bit
+for bit, and step aside where they do not apply (no numba, AVSM_NATIVE=0, autograd, scripting)."""
+from __future__ import annotations
+
+import threading
+
+import pytest
+import torch
+
+import avsm_torch
+from avsm_torch.proto import native
+
+pytestmark = pytest.mark.skipif(not native.available(), reason="numba is not installed (or AVSM_NATIVE=0)")
+
+
+def _square(h: int, w: int, dtype: torch.dtype) -> torch.Tensor:
+    """A uniform square on a uniform ground: the winner-take-all meets exact ties everywhere."""
+    x = torch.full((1, 3, h, w), 0.2, dtype=dtype)
+    x[..., h // 4 : 3 * h // 4, w // 3 : 2 * w // 3] = 0.9
+    return x
+
+
+def _run(model, x, native_on: bool, **kw):
+    model.core.native = native_on
+    with torch.no_grad():
+        return model(x, **kw)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("name", ["russell2014", "avsm1"])
+def test_native_kernels_give_the_torch_maps_bit_for_bit(name, dtype):
+    m = avsm_torch.create_model(name, dtype=str(dtype).split(".")[-1])
+    assert m.core.native is True
+    g = torch.Generator().manual_seed(11)
+    frames = [torch.rand(1, 3, 90, 130, generator=g, dtype=dtype), _square(64, 96, dtype)]
+    for x in frames:
+        kw = {"next_frame": torch.roll(x, 3, -1)} if name == "avsm1" else {}
+        want = _run(m, x, False, **kw)
+        got = _run(m, x, True, **kw)
+        assert torch.equal(got.saliency, want.saliency)
+        assert float(want.saliency.abs().max()) > 0
+        for a, b in zip(got.grouping, want.grouping):
+            assert torch.equal(a, b)
+
+
+def test_native_level_step_matches_each_torch_stage():
+    """One level's winners, δ, B± and padding values from the kernel equal the torch stages'
+    (BorderOwnership.forward, Grouping.winners and the scatter-max of Grouping.group)."""
+    m = avsm_torch.create_model("russell2014")
+    core = m.core
+    from avsm_torch.ops.normalization import cs_normalize
+
+    x = torch.rand(1, 3, 70, 90, generator=torch.Generator().manual_seed(5))
+    seen = []
+    hook = core.register_forward_pre_hook(lambda mod, args: seen.append(args[0]))
+    with torch.no_grad():
+        m(x)
+    hook.remove()
+    with torch.no_grad():
+        mp = seen[0].index_select(1, core.used_maps)
+        mp = mp - mp.amin(dim=(-2, -1), keepdim=True)
+        cs, edges = [], []
+        for p in core.pyramid(mp):
+            s, c = core.level_bank(p)
+            cs.append(s)
+            edges.append(c)
+        ld = [cs_normalize(s, core.norm_m) for s in cs]
+        side = core.bo.side_table([a for a, _ in ld], [b for _, b in ld])
+        n = core.bo.n_orient
+        for k in (0, len(edges) - 2, len(edges) - 1):
+            e = edges[k]
+            bp, bm = core.bo(side, k, e.index_select(1, core.sub_source))
+            idx, dw, bpw, bmw = core.grouping.winners(bp, bm)
+            b, s = dw.shape[0], dw.shape[1]
+            sel = torch.where(dw > 0, idx, idx + n).reshape(b * s, -1)
+            val = torch.where(dw > 0, bmw, torch.where(dw < 0, bpw, torch.zeros_like(dw)))
+            c = torch.zeros(b * s, 2 * n).scatter_reduce(1, sel, val.reshape(b * s, -1), reduce="amax", include_self=True)
+            h_k, w_k = side.sizes[k]
+            if k < len(edges) - 1:
+                bag, start = core.bo._bag_index(side.sizes, k, e.device), 0
+            else:
+                bag, start = torch.empty(h_k * w_k, 0, dtype=torch.int32), side.table.shape[0] - h_k * w_k
+            got = native.bo_winners(side.table, bag, start, w_k, e, core.sub_source, side.lead[:2], n, core.bo.alpha)
+            for a, want in zip(got, (idx, dw, bpw, bmw, c)):
+                assert a.shape == want.shape and torch.equal(a, want)
+            planes = native.grouping_planes(idx, dw, n, h_k + 5, w_k + 7)
+            assert torch.equal(planes[:, :, h_k:], torch.zeros_like(planes[:, :, h_k:]))
+            assert torch.equal(planes[..., w_k:], torch.zeros_like(planes[..., w_k:]))
+            flat = planes[:, :, :h_k, :w_k].reshape(b, s, 2 * n, h_k, w_k)
+            assert torch.equal(flat.sum(2, keepdim=True), dw.abs())
+            assert torch.equal(flat.gather(2, torch.where(dw > 0, idx, idx + n)), torch.where(dw != 0, dw.abs(), torch.zeros_like(dw)))
+
+
+def test_environment_switch_and_autograd_keep_the_torch_path(monkeypatch):
+    monkeypatch.setenv("AVSM_NATIVE", "0")
+    assert native.available() is False
+    assert avsm_torch.create_model("russell2014").core.native is False
+    monkeypatch.delenv("AVSM_NATIVE")
+    m = avsm_torch.create_model("russell2014")
+    x = torch.rand(1, 3, 48, 64, generator=torch.Generator().manual_seed(2), requires_grad=True)
+    out = m(x).saliency.sum()  # grad enabled and required: the torch operators (autograd)
+    out.backward()
+    assert x.grad is not None and bool(torch.isfinite(x.grad).all())
+
+
+def test_concurrent_callers_get_their_own_maps():
+    """Two threads running the model at once (numba's pool takes one caller at a time)."""
+    m = avsm_torch.create_model("russell2014")
+    g = torch.Generator().manual_seed(9)
+    xs = [torch.rand(1, 3, 60, 80, generator=g) for _ in range(2)]
+    with torch.no_grad():
+        want = [m(x).saliency for x in xs]
+    got = [None, None]
+
+    def work(i: int) -> None:
+        with torch.no_grad():
+            for _ in range(3):
+                got[i] = m(xs[i]).saliency
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for a, b in zip(got, want):
+        assert torch.equal(a, b)
