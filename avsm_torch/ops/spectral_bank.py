@@ -27,9 +27,13 @@ from .spectral import irfft2, kernel_spectra, keep_spectrum, smooth_size
 
 __all__ = ["SpectralBank", "SPECTRAL_BUFFER_BYTES"]
 
-#: Bound on the spectra (products and inverse transforms) of one chunk (bytes); chunks of this
-#: size ran faster than whole batches at 480×640 and beyond (cache reuse).
-SPECTRAL_BUFFER_BYTES = 32 * 2**20
+#: Bound on the spectra (products and inverse transforms) of one chunk (bytes). Batched
+#: transforms of many large planes run at a fraction of the per-plane speed of a few (cache):
+#: on a 2-core AVX-512 CPU in float32 a (3, 8, 360, 241) inverse took 16.8 ms against 3 × 1.5 ms
+#: one item at a time. At 2 MiB the large levels go one item (and one or two kernels) at a time and
+#: the small levels stay batched: whole frames 7-13 % faster than with 32 MiB from 128×256 to
+#: 480×640 (russell2014, avsm1), 3 % at 960×1920, with less memory.
+SPECTRAL_BUFFER_BYTES = 2 * 2**20
 
 
 class SpectralBank(nn.Module):
