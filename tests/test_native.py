@@ -66,8 +66,6 @@ def test_native_level_step_matches_each_torch_stage():
             edges.append(c)
         ld = [cs_normalize(s, core.norm_m) for s in cs]
         side = core.bo.side_table([a for a, _ in ld], [b for _, b in ld])
-        sub = core.bo.side_table([a for a, _ in ld], [b for _, b in ld], sub_major=True)
-        assert torch.equal(sub.table.permute(1, 0, 2).reshape(side.table.shape), side.table)
         n = core.bo.n_orient
         for k in (0, len(edges) - 2, len(edges) - 1):
             e = edges[k]
@@ -81,8 +79,8 @@ def test_native_level_step_matches_each_torch_stage():
             if k < len(edges) - 1:
                 bag, start = core.bo._bag_index(side.sizes, k, e.device), 0
             else:
-                bag, start = torch.empty(h_k * w_k, 0, dtype=torch.int32), sub.table.shape[1] - h_k * w_k
-            got = native.bo_winners(sub.table, bag, start, w_k, e, core.sub_source, side.lead[:2], n, core.bo.alpha)
+                bag, start = torch.empty(h_k * w_k, 0, dtype=torch.int32), side.table.shape[0] - h_k * w_k
+            got = native.bo_winners(side.table, bag, start, w_k, e, core.sub_source, side.lead[:2], n, core.bo.alpha)
             for a, want in zip(got, (idx, dw, bpw, bmw, c)):
                 assert a.shape == want.shape and torch.equal(a, want)
             planes = native.grouping_planes(idx, dw, n, h_k + 5, w_k + 7)

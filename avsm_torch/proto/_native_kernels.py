@@ -10,9 +10,8 @@ __all__ = ["bo_wta", "planes"]
 def bo_wta(table, bag, start, w, edge, source, alpha, one, zero, n, idx_out, dw_out, bp_out, bm_out, cpart):  # pragma: no cover - compiled
     b_n = idx_out.shape[0]
     s_n = idx_out.shape[1]
-    bs_n = table.shape[0]
-    n_planes = table.shape[2]
-    q_n = bs_n * n_planes
+    q_n = table.shape[1]
+    n_planes = 2 * n
     h = idx_out.shape[2] // w
     nb = bag.shape[1]
     for y in prange(h):
@@ -27,19 +26,16 @@ def bo_wta(table, bag, start, w, edge, source, alpha, one, zero, n, idx_out, dw_
         for x in range(w):
             if nb == 0:
                 r = start + p0 + x
-                for i in range(bs_n):
-                    for p in range(n_planes):
-                        acc[x, i * n_planes + p] = table[i, r, p]
+                for q in range(q_n):
+                    acc[x, q] = table[r, q]
             else:
                 r = bag[p0 + x, 0]
-                for i in range(bs_n):
-                    for p in range(n_planes):
-                        acc[x, i * n_planes + p] = table[i, r, p]
+                for q in range(q_n):
+                    acc[x, q] = table[r, q]
                 for j in range(1, nb):
                     r = bag[p0 + x, j]
-                    for i in range(bs_n):
-                        for p in range(n_planes):
-                            acc[x, i * n_planes + p] += table[i, r, p]
+                    for q in range(q_n):
+                        acc[x, q] += table[r, q]
         for q in range(q_n):
             for x in range(w):
                 acc_t[q, x] = acc[x, q]

@@ -35,9 +35,7 @@ class SideTable(NamedTuple):
 
     Attributes:
         table: (Σ_l H_l·W_l, B·S·P) one row per pixel of every level (level order), one
-            column per plane; or, sub-channel-major (the native kernels' layout), (B·S,
-            Σ_l H_l·W_l, P): the same rows per sub-channel, so that each sub-channel's side
-            products are written as one dense block.
+            column per plane.
         sizes: [H_l, W_l] of every level.
         lead: [B, S, P], the planes' leading shape.
     """
@@ -198,15 +196,13 @@ class BorderOwnership(nn.Module):
             self._cache[key] = idx
         return self._cache[key]
 
-    def side_table(self, light: List[Tensor], dark: List[Tensor], buffer: Optional[Tensor] = None, sub_major: bool = False) -> SideTable:
+    def side_table(self, light: List[Tensor], dark: List[Tensor], buffer: Optional[Tensor] = None) -> SideTable:
         """Weighted side products base^(l-1) · V^l of every level, as one pixel table (a row per
         pixel of every level, in level order; a column per plane). Each level's products are
         computed and written into the table in turn, so only one level's worth exists outside
         it at a time. ``buffer``: the table of an earlier pass whose values are no longer needed;
         its memory is reused where large enough and no gradient is recorded (at 3840×1920 a
-        fresh table is 0.5 GB of new pages per group of sub-channels). ``sub_major``: the
-        (B·S, rows, P) layout of :mod:`~avsm_torch.proto.native` (whose writes, one dense block
-        per sub-channel, cost a third of the pixel-major table's strided ones)."""
+        fresh table is 0.5 GB of new pages per group of sub-channels)."""
         levels = len(light)
         lead = [int(d) for d in light[0].shape[:-2]]
         planes = lead[0] * lead[1] * self.weight.shape[0]
@@ -221,20 +217,15 @@ class BorderOwnership(nn.Module):
             and buffer.dtype == light[0].dtype
             and buffer.device == light[0].device
         ):
-            flat = buffer.reshape(-1)[: rows * planes]
+            table = buffer.reshape(-1)[: rows * planes].view(rows, planes)
         else:
-            flat = torch.empty(rows * planes, dtype=light[0].dtype, device=light[0].device)
-        p = int(self.weight.shape[0])
-        table = flat.view(lead[0] * lead[1], rows, p) if sub_major else flat.view(rows, planes)
+            table = torch.empty(rows, planes, dtype=light[0].dtype, device=light[0].device)
         offset = 0
         for l in range(levels):
             n_px = sizes[l][0] * sizes[l][1]
             # written already weighted by base^(l-1), transposed into the table's pixel rows
             # (autograd-safe: CopySlices)
-            if sub_major:
-                dst = table[:, offset : offset + n_px].transpose(1, 2).view(lead[0], lead[1], p, sizes[l][0], sizes[l][1])
-            else:
-                dst = table[offset : offset + n_px].t().view(lead[0], lead[1], p, sizes[l][0], sizes[l][1])
+            dst = table[offset : offset + n_px].t().view(lead[0], lead[1], self.weight.shape[0], sizes[l][0], sizes[l][1])
             with torch.autograd.profiler.record_function("avsm.bo.side_activity"):
                 self.side_activity(light[l], dark[l], self.base**l, dst)
             offset += n_px

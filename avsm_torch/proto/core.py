@@ -231,8 +231,8 @@ class ProtoObjectCore(nn.Module):
 
     @torch.jit.unused
     def _level_native(self, side: SideTable, k: int, edge: Tensor, source: Tensor) -> Tensor:
-        """Grouping G of level k, (B, S, H_k, W_k), through the native kernels from the
-        sub-channel-major side table: the same bits as the eager blocks."""
+        """Grouping G of level k, (B, S, H_k, W_k), through the native kernels: the same bits as
+        the eager blocks."""
         sizes = side.sizes
         h_k, w_k = sizes[k][0], sizes[k][1]
         if k < len(sizes) - 1:
@@ -240,7 +240,7 @@ class ProtoObjectCore(nn.Module):
             start = 0
         else:
             bag = torch.empty(h_k * w_k, 0, dtype=torch.int32)
-            start = side.table.shape[1] - h_k * w_k
+            start = side.table.shape[0] - h_k * w_k
         with torch.autograd.profiler.record_function("avsm.border_ownership"):
             idx, dw, bpw, bmw, c = native.bo_winners(side.table, bag, start, w_k, edge, source, side.lead[:2], self.bo.n_orient, self.bo.alpha)
         with torch.autograd.profiler.record_function("avsm.grouping"):
@@ -314,9 +314,6 @@ class ProtoObjectCore(nn.Module):
         n_sub = cs[0].shape[1]
         step = self.subchannels_per_pass(cs[0])
         spare: Optional[Tensor] = None  # the last pass's side table, whose memory the next reuses
-        native_here = False  # the native kernels (their side-table layout: sub-channel-major)
-        if not torch.jit.is_scripting():
-            native_here = self._native_here(edges[0])
         for s0 in range(0, n_sub, step):
             s1 = min(n_sub, s0 + step)
             light: List[Tensor] = []
@@ -327,7 +324,7 @@ class ProtoObjectCore(nn.Module):
                 light.append(lt)
                 dark.append(dk)
             with torch.autograd.profiler.record_function("avsm.border_ownership"):
-                side = self.bo.side_table(light, dark, spare, native_here)
+                side = self.bo.side_table(light, dark, spare)
             light.clear()
             dark.clear()
             source = self.sub_source[s0:s1]
@@ -336,8 +333,8 @@ class ProtoObjectCore(nn.Module):
                 h_k, w_k = edges[k].shape[-2], edges[k].shape[-1]
                 rows = self.band_rows(s1 - s0, edges[k])
                 if not torch.jit.is_scripting():  # TorchScript compiles only the eager path
-                    if native_here or self._fused_here():
-                        if native_here:
+                    if self._native_here(edges[k]) or self._fused_here():
+                        if self._native_here(edges[k]):
                             g = self._level_native(side, k, edges[k], source)
                         else:
                             g = self._level_fused(side.table, side.sizes, side.lead, k, edges[k], source)

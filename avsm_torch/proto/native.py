@@ -68,9 +68,9 @@ def bo_winners(
     """Cross-scale sums, BO responses, winner-take-all and inhibitory padding values of a level.
 
     Args:
-        table: (B·S, R, 2n) the side table (:class:`~avsm_torch.proto.border_ownership.SideTable`),
-            sub-channel-major, contiguous: per sub-channel (b, s) and pixel row first
-            ½(K⁺+K⁻)⋆(L−D) per orientation, then ½(K⁺−K⁻)⋆(L+D).
+        table: (R, B·S·2n) the side table (:class:`~avsm_torch.proto.border_ownership.SideTable`),
+            pixel-major, contiguous; per plane (b, s) first ½(K⁺+K⁻)⋆(L−D) per orientation,
+            then ½(K⁺−K⁻)⋆(L+D).
         bag: (H·W, L − k) int32/int64 table rows summed for each pixel of the level, in level
             order; (H·W, 0) for the last level, whose pixels are the rows ``start ..``.
         start: first table row of the level (used when ``bag`` has no columns).
