@@ -402,6 +402,32 @@ def test_border_ownership_fft_side_activity_equals_direct(w_opp):
     assert torch.allclose(fft, direct, rtol=0, atol=1e-13 * float(direct.abs().max()))
 
 
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("w_opp", [1.0, 0.5])
+def test_side_table_from_cs_and_gain_equals_light_and_dark(w_opp, dtype):
+    """Side planes formed from S and κ (κ·S, κ·|S|) give the bits of those formed from the
+    normalised light and dark maps, with and without autograd, on levels with zeros and κ = 0."""
+    from avsm_torch.ops.normalization import cs_gain, cs_normalize
+    from avsm_torch.proto.border_ownership import BorderOwnership
+
+    g = torch.Generator().manual_seed(21)
+    cs = [torch.randn(1, 3, 60, 80, generator=g, dtype=dtype), torch.randn(1, 3, 42, 57, generator=g, dtype=dtype)]
+    cs[0][..., 10:20, 10:30] = 0.0
+    cs[1][:, 1] = 0.0  # |S| = 0: κ = 0
+    bo = BorderOwnership(w_opp=w_opp).to(dtype)
+    lds = [cs_normalize(s) for s in cs]
+    gains = [cs_gain(s) for s in cs]
+    assert float(gains[1][0, 1]) == 0.0
+    want = bo.side_table([a for a, _ in lds], [b for _, b in lds]).table
+    got = bo.side_table(cs, cs, None, gains).table
+    assert torch.equal(got, want)
+    leaf = [s.clone().requires_grad_(True) for s in cs]
+    graded = bo.side_table(leaf, leaf, None, [cs_gain(s) for s in leaf]).table
+    assert torch.equal(graded.detach(), want)
+    graded.sum().backward()
+    assert all(t.grad is not None and bool(torch.isfinite(t.grad).all()) for t in leaf)
+
+
 def test_level_bank_fft_equals_direct():
     m = avsm_torch.create_model("russell2014", dtype="float64")
     lb = m.core.level_bank

@@ -6,7 +6,7 @@ correlation and the normalizations N / N1 / R.
 - :mod:`.spectral`: FFT correlation with cached kernel spectra.
 - :mod:`.normalization`: Itti's N, the CS-pyramid normalisation, linear rescale R.
 """
-from .normalization import CSNorm, IttiNorm, Rescale, cs_normalize, itti_normalize, lin_rescale
+from .normalization import CSNorm, IttiNorm, Rescale, cs_gain, cs_normalize, itti_normalize, lin_rescale
 from .resize import MatlabResize, resize_scaled, resize_to
 from .spectral import SpectralCorrelator, smooth_size
 
@@ -14,6 +14,7 @@ __all__ = [
     "CSNorm",
     "IttiNorm",
     "Rescale",
+    "cs_gain",
     "cs_normalize",
     "itti_normalize",
     "lin_rescale",

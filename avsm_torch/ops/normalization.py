@@ -11,7 +11,7 @@ from typing import Tuple
 import torch
 from torch import Tensor, nn
 
-__all__ = ["lin_rescale", "itti_normalize", "cs_normalize", "Rescale", "IttiNorm", "CSNorm"]
+__all__ = ["lin_rescale", "itti_normalize", "cs_gain", "cs_normalize", "Rescale", "IttiNorm", "CSNorm"]
 
 
 def _spatial_minmax(x: Tensor) -> Tuple[Tensor, Tensor]:
@@ -65,6 +65,22 @@ def itti_normalize(x: Tensor, m: float = 10.0) -> Tensor:
     return y * _local_maxima_factor(y, m)
 
 
+def cs_gain(s: Tensor, m: float = 10.0) -> Tensor:
+    """κ of the simultaneous light/dark normalisation N₁ of one CS level (§5), per map.
+
+    κ = max N(|S|) / max |S| (0 when |S| ≡ 0): N₁ gives L = κ·[S]₊ and D = κ·[−S]₊.
+
+    Shape:
+        (..., H, W) -> (..., 1, 1)
+    """
+    t = s.abs()  # = [S]₊ + [−S]₊ exactly
+    t_max = t.amax(dim=(-2, -1), keepdim=True)
+    # max N(t) = max(Lin(t)) · factor: the factor is >= 0 and rounding is monotonic
+    y = lin_rescale(t, 0.0, m)
+    n_max = y.amax(dim=(-2, -1), keepdim=True) * _local_maxima_factor(y, m)
+    return torch.where(t_max > 0, n_max / torch.where(t_max > 0, t_max, torch.ones_like(t_max)), torch.zeros_like(t_max))
+
+
 def cs_normalize(s: Tensor, m: float = 10.0) -> Tuple[Tensor, Tensor]:
     """Simultaneous light/dark normalisation N₁ of one CS level (§5).
 
@@ -73,15 +89,8 @@ def cs_normalize(s: Tensor, m: float = 10.0) -> Tuple[Tensor, Tensor]:
     Returns:
         (L, D), each shaped like ``s``.
     """
-    light = torch.relu(s)
-    dark = torch.relu(-s)
-    t = s.abs()  # = L + D exactly
-    t_max = t.amax(dim=(-2, -1), keepdim=True)
-    # max N(t) = max(Lin(t)) · factor: the factor is >= 0 and rounding is monotonic
-    y = lin_rescale(t, 0.0, m)
-    n_max = y.amax(dim=(-2, -1), keepdim=True) * _local_maxima_factor(y, m)
-    kappa = torch.where(t_max > 0, n_max / torch.where(t_max > 0, t_max, torch.ones_like(t_max)), torch.zeros_like(t_max))
-    return kappa * light, kappa * dark
+    kappa = cs_gain(s, m)
+    return kappa * torch.relu(s), kappa * torch.relu(-s)
 
 
 class Rescale(nn.Module):

@@ -135,21 +135,42 @@ class BorderOwnership(nn.Module):
         self.resize = MatlabResize()
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})
 
-    def side_activity(self, light: Tensor, dark: Tensor, scale: float = 1.0, out: Optional[Tensor] = None) -> Tensor:
+    def side_activity(
+        self, light: Tensor, dark: Tensor, scale: float = 1.0, out: Optional[Tensor] = None, gain: Optional[Tensor] = None
+    ) -> Tensor:
         """Side products of one level times ``scale``, (B, S, P, H, W): P = 2·n_orient (fast)
         or 4·n_orient. A power-of-two scale (the cross-scale weights base^(l-1) with the
         default base ½) is applied to the two input planes instead of the P outputs: scaling
         by 2^k is exact, so the bits are those of scaling the outputs. ``out`` (B, S, P, H, W,
-        any strides) receives the result when given."""
+        any strides) receives the result when given.
+
+        ``gain`` (B, S, 1, 1): ``light`` holds the CS responses S and ``dark`` is not read; the
+        light and dark maps are κ·[S]₊ and κ·[−S]₊ with κ = ``gain``
+        (:func:`~avsm_torch.ops.normalization.cs_gain`). The planes L ∓ D are then formed as
+        κ·S and κ·|S|: the same bits (κ·0 = 0, and a product's sign is exact), in two passes
+        instead of six."""
         b, s, h, w = light.shape[0], light.shape[1], light.shape[2], light.shape[3]
-        if self.fast:
+        if gain is not None and torch.is_grad_enabled() and (light.requires_grad or gain.requires_grad):
+            if self.fast:
+                x = torch.stack([light * gain, light.abs() * gain], 2)
+            else:
+                x = torch.stack([torch.relu(light) * gain, torch.relu(-light) * gain], 2)
+        elif gain is not None:
+            x = torch.empty(b, s, 2, h, w, dtype=light.dtype, device=light.device)
+            if self.fast:
+                torch.mul(light, gain, out=x[:, :, 0])
+                torch.mul(light.abs(), gain, out=x[:, :, 1])
+            else:
+                torch.mul(torch.relu(light), gain, out=x[:, :, 0])
+                torch.mul(torch.relu(-light), gain, out=x[:, :, 1])
+        elif self.fast:
             x = torch.stack([light - dark, light + dark], 2)
         else:
             x = torch.stack([light, dark], 2)
         x = x.reshape(b * s, 2, h, w)
         on_input = scale != 1.0 and self.base_is_pow2 and scale == self.base ** round(math.log(scale) / math.log(self.base))
         if on_input:
-            x = x * scale
+            x = x.mul_(scale) if gain is not None and not x.requires_grad else x * scale
         p = self.weight.shape[0]
         if out is not None and self._use_fft(h, w) and (scale == 1.0 or on_input):
             # the bank writes its crops straight into the caller's layout
@@ -196,13 +217,16 @@ class BorderOwnership(nn.Module):
             self._cache[key] = idx
         return self._cache[key]
 
-    def side_table(self, light: List[Tensor], dark: List[Tensor], buffer: Optional[Tensor] = None) -> SideTable:
+    def side_table(
+        self, light: List[Tensor], dark: List[Tensor], buffer: Optional[Tensor] = None, gain: Optional[List[Tensor]] = None
+    ) -> SideTable:
         """Weighted side products base^(l-1) · V^l of every level, as one pixel table (a row per
         pixel of every level, in level order; a column per plane). Each level's products are
         computed and written into the table in turn, so only one level's worth exists outside
         it at a time. ``buffer``: the table of an earlier pass whose values are no longer needed;
         its memory is reused where large enough and no gradient is recorded (at 3840×1920 a
-        fresh table is 0.5 GB of new pages per group of sub-channels)."""
+        fresh table is 0.5 GB of new pages per group of sub-channels). ``gain``: κ of every
+        level, with ``light`` the CS responses themselves (:meth:`side_activity`)."""
         levels = len(light)
         lead = [int(d) for d in light[0].shape[:-2]]
         planes = lead[0] * lead[1] * self.weight.shape[0]
@@ -227,7 +251,10 @@ class BorderOwnership(nn.Module):
             # (autograd-safe: CopySlices)
             dst = table[offset : offset + n_px].t().view(lead[0], lead[1], self.weight.shape[0], sizes[l][0], sizes[l][1])
             with torch.autograd.profiler.record_function("avsm.bo.side_activity"):
-                self.side_activity(light[l], dark[l], self.base**l, dst)
+                if gain is None:
+                    self.side_activity(light[l], dark[l], self.base**l, dst)
+                else:
+                    self.side_activity(light[l], light[l], self.base**l, dst, gain[l])
             offset += n_px
         return SideTable(table, sizes, lead + [int(self.weight.shape[0])])
 

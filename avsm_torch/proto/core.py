@@ -19,7 +19,7 @@ from ..ops.kernels import dog_kernel, zero_crossing_radius
 from .grouping import Grouping
 from .level_bank import LevelFilterBank
 from .merge import AcrossScaleMerge
-from ..ops.normalization import cs_normalize, itti_normalize
+from ..ops.normalization import cs_gain, itti_normalize
 from .pyramid import HALF_OCTAVE, ImagePyramid
 from ..ops.tracing import is_tracing
 
@@ -316,17 +316,18 @@ class ProtoObjectCore(nn.Module):
         spare: Optional[Tensor] = None  # the last pass's side table, whose memory the next reuses
         for s0 in range(0, n_sub, step):
             s1 = min(n_sub, s0 + step)
-            light: List[Tensor] = []
-            dark: List[Tensor] = []
+            # N₁ of each level: L = κ·[S]₊, D = κ·[−S]₊; border ownership forms its input
+            # planes L ∓ D straight from S and κ (the same bits, no L and D in memory)
+            part: List[Tensor] = []
+            gain: List[Tensor] = []
             for s in cs:
                 with torch.autograd.profiler.record_function("avsm.cs_normalization"):
-                    lt, dk = cs_normalize(s[:, s0:s1], self.norm_m)  # per sub-channel
-                light.append(lt)
-                dark.append(dk)
+                    part.append(s[:, s0:s1])
+                    gain.append(cs_gain(part[-1], self.norm_m))  # per sub-channel
             with torch.autograd.profiler.record_function("avsm.border_ownership"):
-                side = self.bo.side_table(light, dark, spare)
-            light.clear()
-            dark.clear()
+                side = self.bo.side_table(part, part, spare, gain)
+            part.clear()
+            gain.clear()
             source = self.sub_source[s0:s1]
             channel = self.sub_channel[s0:s1]
             for k in range(len(edges)):
