@@ -10,6 +10,14 @@ branches never enter a graph. The chains are compiled with symbolic shapes: one 
 faster) serves every pyramid level and every frame size, so a video never recompiles per frame.
 Compiling the whole core instead unrolls its loops over levels and row blocks into one graph per
 frame size, which took over 15 minutes at 128×256 on 2 cores.
+
+On the CPU the same chains run by default through the native kernels of
+:mod:`~avsm_torch.proto.native` (numba), which are faster than inductor's loops (one pass per
+level that also does the cross-scale sums: about half of inductor's time for those chains at 480×640,
+46 against 96 ms) and need
+no compilation per process; they take precedence, so ``compile=True`` changes nothing there. The
+compiled chains serve where the native kernels do not apply: CUDA tensors, or a CPU without numba
+(or with ``AVSM_NATIVE=0``).
 """
 from __future__ import annotations
 
