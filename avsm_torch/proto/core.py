@@ -198,6 +198,8 @@ class ProtoObjectCore(nn.Module):
         self.fused = False
         #: run them through the native kernels (:mod:`~avsm_torch.proto.native`) where they apply
         self.native = native.available()
+        if self.native:
+            native.warm_up()  # numba's import and cache load here, not in the first frame
 
     def subchannels_per_pass(self, level1: Tensor) -> int:
         """How many sub-channels one pass of border ownership and grouping takes, so that its

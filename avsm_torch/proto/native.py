@@ -32,7 +32,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-__all__ = ["available", "bo_winners", "grouping_planes"]
+__all__ = ["available", "warm_up", "bo_winners", "grouping_planes"]
 
 _KERNELS: Dict[str, Any] = {}
 _LOCK = threading.Lock()
@@ -55,6 +55,24 @@ def _build() -> Dict[str, Any]:
     _KERNELS["planes"] = _native_kernels.planes
     _KERNELS["numba"] = _native_kernels.numba
     return _KERNELS
+
+
+def warm_up(dtype: torch.dtype = torch.float32) -> None:
+    """Import numba and load (or compile) the kernels for ``dtype`` now, on a one-pixel problem,
+    so that a model's first frame does not pay for it (≈ 0.3 s from numba's on-disk cache)."""
+    n = 4
+    idx, dw, _, _, _ = bo_winners(
+        torch.zeros(1, 2 * n, dtype=dtype),
+        torch.empty(1, 0, dtype=torch.int32),
+        0,
+        1,
+        torch.zeros(1, 1, n, 1, 1, dtype=dtype),
+        torch.zeros(1, dtype=torch.int64),
+        [1, 1],
+        n,
+        1.0,
+    )
+    grouping_planes(idx, dw, n, 2, 2)
 
 
 def _threads(kernels: Dict[str, Any]) -> None:
