@@ -124,3 +124,19 @@ def test_concurrent_callers_get_their_own_maps():
         t.join()
     for a, b in zip(got, want):
         assert torch.equal(a, b)
+
+
+@pytest.mark.parametrize("off", [0, 6])
+def test_native_grouping_planes_equal_the_torch_planes(off):
+    """The padded planes of the grouping interiors (at the origin, or padded by R on every side
+    for the tiled transforms) equal :func:`~avsm_torch.proto.pixelwise.grouping_planes`."""
+    from avsm_torch.proto import pixelwise
+
+    g = torch.Generator().manual_seed(4)
+    idx = torch.randint(0, 4, (1, 3, 1, 20, 33), generator=g)
+    dw = torch.randn(1, 3, 1, 20, 33, generator=g)
+    dw[..., 2:5, :] = 0.0
+    for dtype in (torch.float32, torch.float64):
+        got = native.grouping_planes(idx, dw.to(dtype), 4, 20 + 2 * off + 3, 33 + 2 * off + 1, off)
+        want = pixelwise.grouping_planes(idx, dw.to(dtype), 4, 20 + 2 * off + 3, 33 + 2 * off + 1, off)
+        assert got.shape == want.shape and torch.equal(got, want)

@@ -223,3 +223,65 @@ def test_level_bank_map_groups_give_the_same_maps(name):
     assert torch.allclose(got.saliency, want.saliency, rtol=0, atol=1e-14 * float(want.saliency.abs().max()))
     for a, b in zip(got.grouping, want.grouping):
         assert torch.allclose(a, b, rtol=0, atol=1e-14 * max(float(b.abs().max()), 1e-300))
+
+
+def test_tile_spans_cover_the_outputs_in_equal_blocks():
+    from avsm_torch.ops.spectral import tile_spans
+
+    for n, tile, k in [(1, 512, 13), (500, 512, 13), (501, 512, 13), (1920, 512, 19), (3840, 512, 13), (77, 32, 19)]:
+        spans = tile_spans(n, tile, k)
+        assert spans[0][0] == 0 and spans[-1][1] == n
+        assert all(a[1] == b[0] for a, b in zip(spans, spans[1:]))
+        sizes = [b - a for a, b in spans]
+        assert max(sizes) <= tile - k + 1 and max(sizes) - min(sizes[:-1] or sizes) <= 1
+        assert len(spans) == -(-n // (tile - k + 1))
+
+
+@pytest.mark.parametrize("mode", ["same", "valid"])
+def test_tiled_spectral_bank_equals_whole_plane_transforms(mode):
+    """Overlap-save tiles (a tile of 40 inputs forced on a 90×131 plane) give the correlations
+    of whole-plane transforms, also written into a strided ``out``."""
+    from avsm_torch.ops.spectral_bank import SpectralBank
+
+    g = torch.Generator().manual_seed(31)
+    bank = SpectralBank(torch.randn(2, 3, 13, 9, generator=g, dtype=torch.float64))
+    x = torch.rand(2, 2, 90, 131, generator=g, dtype=torch.float64)
+    want = bank(x, mode)
+    bank.tile, bank.tile_min_points = 40, 1
+    got = bank(x, mode)
+    assert got.shape == want.shape
+    assert torch.allclose(got, want, rtol=0, atol=1e-13 * float(want.abs().max()))
+    table = torch.empty(want.shape[-2] * want.shape[-1], 2 * 2 * 3, dtype=torch.float64)
+    view = table.t().view(2, 2, 3, want.shape[-2], want.shape[-1])
+    bank(x, mode, view)
+    assert torch.allclose(view, want, rtol=0, atol=1e-13 * float(want.abs().max()))
+
+
+@pytest.mark.parametrize("native_on", [False, True])
+def test_tiled_model_equals_whole_plane_transforms(native_on):
+    """Every FFT correlation of the core tile by tile (tiles of 64 forced on a 150×230 frame:
+    the level bank, the BO side products and the grouping interiors with their padded planes):
+    the maps of whole-plane transforms in float64."""
+    from avsm_torch.ops.spectral import SpectralCorrelator
+    from avsm_torch.ops.spectral_bank import SpectralBank
+    from avsm_torch.proto import native
+
+    if native_on and not native.available():
+        pytest.skip("numba is not installed")
+    m = avsm_torch.create_model("avsm1", dtype="float64")
+    m.core.native = native_on
+    x = torch.rand(1, 3, 150, 230, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
+    kw = {"next_frame": torch.roll(x, 2, -1)}
+    with torch.no_grad():
+        want = m(x, **kw)
+        tiled = 0
+        for mod in m.modules():
+            if isinstance(mod, (SpectralBank, SpectralCorrelator)):
+                mod.tile_min_points, mod.tile = 1, 64
+                tiled += 1
+        got = m(x, **kw)
+    assert tiled >= 3
+    peak = float(want.saliency.abs().max())
+    assert peak > 0 and torch.allclose(got.saliency, want.saliency, rtol=0, atol=1e-13 * peak)
+    for a, b in zip(got.grouping, want.grouping):
+        assert torch.allclose(a, b, rtol=0, atol=1e-12 * float(b.abs().max()) + 1e-300)

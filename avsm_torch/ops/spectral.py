@@ -11,14 +11,14 @@ Correlation (no flip) is the product with the conjugate kernel spectrum.
 from __future__ import annotations
 
 import math
-from typing import Dict, Tuple
+from typing import Dict, List, Tuple
 
 import torch
 from torch import Tensor, nn
 
 from ..precision import register_fixed
 
-__all__ = ["smooth_size", "irfft2", "kernel_spectra", "SpectralCorrelator", "SPECTRUM_CACHE_BYTES", "keep_spectrum"]
+__all__ = ["smooth_size", "irfft2", "kernel_spectra", "tile_spans", "SpectralCorrelator", "SPECTRUM_CACHE_BYTES", "keep_spectrum", "TILE", "TILE_MIN_POINTS"]
 
 #: Bound on the kernel spectra one module keeps between calls (bytes). The spectra of a level
 #: are as large as its planes times the number of kernels (540 MB for the level bank at the
@@ -28,6 +28,13 @@ SPECTRUM_CACHE_BYTES = 256 * 2**20
 #: Transform grids of at least this many points get their kernel spectra by a direct DFT
 #: (:func:`kernel_spectra`) instead of the FFT of the zero-padded kernel.
 DFT_MIN_POINTS = 2**20
+#: Valid-mode outputs of at least this many points per plane are computed tile by tile
+#: (overlap-save): a transform of the whole plane costs O(log n) more per point as the plane
+#: grows and leaves the cache, and its kernel spectra are too large to keep. Tiles of ``TILE``
+#: points a side cost the same per point at every frame size, with spectra of a few MB, cached.
+TILE_MIN_POINTS = 2**20
+#: Transform side of a full tile (2-smooth): each tile gives TILE − k + 1 outputs a side.
+TILE = 512
 
 
 def keep_spectrum(cache: Dict[str, Tensor], key: str, spec: Tensor, budget: int = SPECTRUM_CACHE_BYTES) -> Tensor:
@@ -93,6 +100,21 @@ def kernel_spectra(kernels: Tensor, fh: int, fw: int, centred: bool, real: torch
     return spec
 
 
+def tile_spans(n: int, tile: int, k: int) -> List[List[int]]:
+    """[start, stop) of the output blocks of an overlap-save split of n valid outputs of a
+    k-tap kernel into tiles of at most ``tile`` inputs: as few blocks as fit, of equal size
+    (±1), so that no thin last tile wastes a transform."""
+    step = max(1, tile - k + 1)
+    count = (n + step - 1) // step
+    size = (n + count - 1) // count
+    spans: List[List[int]] = []
+    start = 0
+    while start < n:
+        spans.append([start, min(n, start + size)])
+        start += size
+    return spans
+
+
 def smooth_size(n: int) -> int:
     """Smallest m >= n whose only prime factors are 2, 3 and 5."""
     m = max(int(n), 1)
@@ -128,6 +150,8 @@ class SpectralCorrelator(nn.Module):
         self.kh = int(kernels.shape[-2])
         self.kw = int(kernels.shape[-1])
         self.dft_min_points = int(DFT_MIN_POINTS)
+        self.tile = int(TILE)
+        self.tile_min_points = int(TILE_MIN_POINTS)
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})
 
     def _spectrum(self, fh: int, fw: int, x: Tensor) -> Tensor:
@@ -169,7 +193,7 @@ class SpectralCorrelator(nn.Module):
         acc = (spec * self._centred_spectrum(fh, fw, x)).sum(dim=1)
         return irfft2(acc, fh, fw)[..., :h, :w]
 
-    def forward(self, x: Tensor) -> Tensor:
+    def _valid(self, x: Tensor) -> Tensor:
         hp, wp = x.shape[-2], x.shape[-1]
         fh = smooth_size(hp)
         fw = smooth_size(wp)
@@ -177,3 +201,15 @@ class SpectralCorrelator(nn.Module):
         acc = (spec * self._spectrum(fh, fw, x)).sum(dim=1)
         y = irfft2(acc, fh, fw)
         return y[..., : hp - self.kh + 1, : wp - self.kw + 1]
+
+    def forward(self, x: Tensor) -> Tensor:
+        ho, wo = x.shape[-2] - self.kh + 1, x.shape[-1] - self.kw + 1
+        if ho * wo < self.tile_min_points:
+            return self._valid(x)
+        # overlap-save: each block of outputs from its own tile of inputs (the same sums)
+        out = torch.empty(x.shape[0], ho, wo, dtype=x.dtype, device=x.device)
+        for rs in tile_spans(ho, self.tile, self.kh):
+            for cs in tile_spans(wo, self.tile, self.kw):
+                part = x[:, :, rs[0] : rs[1] + self.kh - 1, cs[0] : cs[1] + self.kw - 1]
+                out[:, rs[0] : rs[1], cs[0] : cs[1]] = self._valid(part)
+        return out

@@ -18,12 +18,14 @@ from __future__ import annotations
 
 from typing import Dict, Optional
 
+import torch.nn.functional as F
+
 import torch
 from torch import Tensor, nn
 
 from ..precision import register_fixed
 from . import spectral
-from .spectral import irfft2, kernel_spectra, keep_spectrum, smooth_size
+from .spectral import irfft2, kernel_spectra, keep_spectrum, smooth_size, tile_spans
 
 __all__ = ["SpectralBank", "SPECTRAL_BUFFER_BYTES"]
 
@@ -69,6 +71,8 @@ class SpectralBank(nn.Module):
         self.kw = int(kernels.shape[3])
         self.max_buffer_bytes = int(max_buffer_bytes)
         self.dft_min_points = int(spectral.DFT_MIN_POINTS)
+        self.tile = int(spectral.TILE)
+        self.tile_min_points = int(spectral.TILE_MIN_POINTS)
         self._cache = torch.jit.annotate(Dict[str, Tensor], {})
 
     def _spectrum(self, fh: int, fw: int, centred: bool, x: Tensor) -> Tensor:
@@ -87,6 +91,28 @@ class SpectralBank(nn.Module):
         so that a caller's layout (e.g. a pixel-major table) costs no second copy."""
         if x.dim() != 4 or x.shape[1] != self.n_in:
             raise ValueError(f"x: expected (N, {self.n_in}, H, W), got shape {list(x.shape)}")
+        n, h, w = x.shape[0], x.shape[2], x.shape[3]
+        if mode == "same" and h * w >= self.tile_min_points:
+            # large planes: zero-padded explicitly, then valid tile by tile (below)
+            x = F.pad(x, [self.kw // 2, self.kw // 2, self.kh // 2, self.kh // 2])
+            mode = "valid"
+            h, w = x.shape[2], x.shape[3]
+        if mode == "valid" and (h - self.kh + 1) * (w - self.kw + 1) >= self.tile_min_points:
+            ho, wo = h - self.kh + 1, w - self.kw + 1
+            if out is None:
+                out = torch.empty(n, self.n_in, self.n_out, ho, wo, dtype=x.dtype, device=x.device)
+            elif list(out.shape) != [n, self.n_in, self.n_out, ho, wo]:
+                raise ValueError(f"out: expected shape {[n, self.n_in, self.n_out, ho, wo]}, got {list(out.shape)}")
+            # overlap-save: each block of outputs from its own tile of inputs (the same sums)
+            for rs in tile_spans(ho, self.tile, self.kh):
+                for cs in tile_spans(wo, self.tile, self.kw):
+                    part = x[:, :, rs[0] : rs[1] + self.kh - 1, cs[0] : cs[1] + self.kw - 1]
+                    self._correlate(part, "valid", out[:, :, :, rs[0] : rs[1], cs[0] : cs[1]])
+            return out
+        return self._correlate(x, mode, out)
+
+    def _correlate(self, x: Tensor, mode: str, out: Optional[Tensor]) -> Tensor:
+        """The correlations of whole planes (one transform each)."""
         n, h, w = x.shape[0], x.shape[2], x.shape[3]
         if mode == "same":
             fh, fw = smooth_size(h + self.kh // 2), smooth_size(w + self.kw // 2)

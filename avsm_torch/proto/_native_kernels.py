@@ -95,7 +95,7 @@ def bo_wta(table, bag, start, w, edge, source, alpha, one, zero, n, idx_out, dw_
 
 
 @njit(parallel=True, cache=True, nogil=True, boundscheck=False)
-def planes(idx, dw, n, zero, out):  # pragma: no cover - compiled
+def planes(idx, dw, n, off, zero, out):  # pragma: no cover - compiled
     items = dw.shape[0]
     h = dw.shape[1]
     w = dw.shape[2]
@@ -107,10 +107,11 @@ def planes(idx, dw, n, zero, out):  # pragma: no cover - compiled
         for c in range(2 * n):
             for x in range(fw):
                 out[i, c, y, x] = zero
-        if y < h:
+        r = y - off
+        if r >= 0 and r < h:
             for x in range(w):
-                d = dw[i, y, x]
+                d = dw[i, r, x]
                 if d > zero:
-                    out[i, idx[i, y, x], y, x] = d
+                    out[i, idx[i, r, x], y, x + off] = d
                 elif d < zero:
-                    out[i, n + idx[i, y, x], y, x] = -d
+                    out[i, n + idx[i, r, x], y, x + off] = -d

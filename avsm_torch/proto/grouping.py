@@ -122,7 +122,7 @@ class Grouping(nn.Module):
         n = self.n_orient
         # Interior planes: δ on the winner's G⁺ plane where δ > 0, −δ on its G⁻ plane where δ < 0,
         # written straight into the zero-padded transform buffer (no padded copy).
-        fh, fw = self.spectral.same_size(h, w)
+        fh, fw, off = self._buffer(h, w)
         src = torch.cat([torch.relu(dw), torch.relu(-dw)], 2).reshape(b * s, 2, h, w)
         where = torch.cat([idx, idx + n], 2).reshape(b * s, 2, h, w)
         # in chunks of sub-channels whose transforms stay small: batched FFTs of many large
@@ -133,14 +133,29 @@ class Grouping(nn.Module):
             j = min(b * s, i + step)
             buf = torch.zeros(j - i, 2 * n, fh, fw, dtype=dw.dtype, device=dw.device)
             if torch.is_grad_enabled() and src.requires_grad:
-                planes = buf[:, :, :h, :w].scatter(1, where[i:j], src[i:j])
-                buf = torch.nn.functional.pad(planes, [0, fw - w, 0, fh - h])
+                planes = buf[:, :, off : off + h, off : off + w].scatter(1, where[i:j], src[i:j])
+                buf = torch.nn.functional.pad(planes, [off, fw - w - off, off, fh - h - off])
             else:
-                buf[:, :, :h, :w].scatter_(1, where[i:j], src[i:j])
-            parts.append(self.spectral.same_embedded(buf, h, w))
+                buf[:, :, off : off + h, off : off + w].scatter_(1, where[i:j], src[i:j])
+            parts.append(self._interior(buf, h, w, off))
         g = torch.relu(parts[0] if len(parts) == 1 else torch.cat(parts, 0))
         del src, where, parts
         return self._with_border(g, idx, dw, bpw, bmw, c)
+
+    def _buffer(self, h: int, w: int) -> Tuple[int, int, int]:
+        """(fh, fw, offset) of the interior planes' zero-padded buffer: the circular 'same'
+        transform size with the planes at the origin, or, on levels large enough to be
+        correlated tile by tile, the planes zero-padded by R on every side (valid mode)."""
+        if h * w >= self.spectral.tile_min_points:
+            return h + 2 * self.pad, w + 2 * self.pad, self.pad
+        fh, fw = self.spectral.same_size(h, w)
+        return fh, fw, 0
+
+    def _interior(self, buf: Tensor, h: int, w: int, off: int) -> Tensor:
+        """Σ_c X_c ⋆ K_c of the planes in ``buf`` (:meth:`_buffer`), (N, h, w)."""
+        if off > 0:
+            return self.spectral(buf)  # valid mode, tile by tile
+        return self.spectral.same_embedded(buf, h, w)
 
     def _chunk(self, items: int, fh: int, fw: int, like: Tensor) -> int:
         """Sub-channels per chunk of the interior transforms (their spectra within the buffer bound)."""
@@ -208,7 +223,8 @@ class Grouping(nn.Module):
     @torch.jit.unused
     def group_fused(self, idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor, c: Tensor, planes_fn: Callable) -> Tensor:
         """:meth:`group` with the padding values ``c`` (B·S, 2n) given and the interior planes
-        built by ``planes_fn`` (:func:`~avsm_torch.proto.pixelwise.grouping_planes`, compiled):
+        built by ``planes_fn`` (:func:`~avsm_torch.proto.pixelwise.grouping_planes`, compiled, or
+        :func:`~avsm_torch.proto.native.grouping_planes`):
         the same values, for the compiled path of the core."""
         b, s, h, w = dw.shape[0], dw.shape[1], dw.shape[3], dw.shape[4]
         n = self.n_orient
@@ -216,15 +232,15 @@ class Grouping(nn.Module):
         if not self._use_fft(dw, h, w):
             p = self.pad
             return self._terms(idx, dw, bpw, bmw, c, [p, p, p, p]).reshape(b, s, h, w)
-        fh, fw = self.spectral.same_size(h, w)
+        fh, fw, off = self._buffer(h, w)
         step = self._chunk(b * s, fh, fw, dw)
         flat_idx = idx.reshape(1, b * s, 1, h, w)
         flat_dw = dw.reshape(1, b * s, 1, h, w)
         parts: List[Tensor] = []
         for i in range(0, b * s, step):
             j = min(b * s, i + step)
-            buf = planes_fn(flat_idx[:, i:j], flat_dw[:, i:j], n, fh, fw)
-            parts.append(self.spectral.same_embedded(buf, h, w))
+            buf = planes_fn(flat_idx[:, i:j], flat_dw[:, i:j], n, fh, fw, off)
+            parts.append(self._interior(buf, h, w, off))
         g = torch.relu(parts[0] if len(parts) == 1 else torch.cat(parts, 0))
         del parts
         return self._with_border(g, idx, dw, bpw, bmw, c).reshape(b, s, h, w)

@@ -138,17 +138,19 @@ def bo_winners(
     return idx, dw, bpw, bmw, cpart.amax(0)
 
 
-def grouping_planes(idx: Tensor, dw: Tensor, n: int, fh: int, fw: int) -> Tensor:
+def grouping_planes(idx: Tensor, dw: Tensor, n: int, fh: int, fw: int, off: int = 0) -> Tensor:
     """The grouping cells' interior input planes in a zero-padded transform buffer.
 
     Args:
         idx, dw: (B, S, 1, h, w) winning orientation (int64) and its δ.
         n: orientations.
-        fh, fw: transform size (>= h, w).
+        fh, fw: buffer size (>= h + off, w + off).
+        off: rows and columns of zeros before the planes.
 
     Returns:
         (B·S, 2n, fh, fw): δ on the winner's G⁺ plane where δ > 0, −δ on its G⁻ plane where
-        δ < 0, zero elsewhere and in the padding (:func:`~avsm_torch.proto.pixelwise.grouping_planes`).
+        δ < 0, zero elsewhere and in the padding; the planes at rows and columns off ..
+        (:func:`~avsm_torch.proto.pixelwise.grouping_planes`).
     """
     kernels = _build()
     b, s, h, w = dw.shape[0], dw.shape[1], dw.shape[-2], dw.shape[-1]
@@ -160,6 +162,7 @@ def grouping_planes(idx: Tensor, dw: Tensor, n: int, fh: int, fw: int) -> Tensor
             idx.reshape(b * s, h, w).contiguous().numpy(),
             dw.reshape(b * s, h, w).contiguous().numpy(),
             int(n),
+            int(off),
             zero,
             out.numpy(),
         )

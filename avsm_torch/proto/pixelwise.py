@@ -77,17 +77,18 @@ def bo_winners(
     return idx, dw, bpw, bmw, c
 
 
-def grouping_planes(idx: Tensor, dw: Tensor, n: int, fh: int, fw: int) -> Tensor:
+def grouping_planes(idx: Tensor, dw: Tensor, n: int, fh: int, fw: int, off: int = 0) -> Tensor:
     """The grouping cells' interior input planes in a zero-padded transform buffer.
 
     Args:
         idx, dw: (B, S, 1, h, w) winning orientation and its δ.
         n: orientations.
-        fh, fw: transform size (>= h, w).
+        fh, fw: buffer size (>= h + off, w + off).
+        off: rows and columns of zeros before the planes.
 
     Returns:
         (B·S, 2n, fh, fw): δ on the winner's G⁺ plane where δ > 0, −δ on its G⁻ plane where
-        δ < 0, zero elsewhere and in the padding.
+        δ < 0, zero elsewhere and in the padding; the planes at rows and columns off ...
     """
     b, s, h, w = dw.shape[0], dw.shape[1], dw.shape[-2], dw.shape[-1]
     orient = torch.arange(n, device=idx.device).view(1, 1, n, 1, 1)
@@ -96,7 +97,7 @@ def grouping_planes(idx: Tensor, dw: Tensor, n: int, fh: int, fw: int) -> Tensor
     pos = torch.where(wins & (dw > 0), dw, zero)
     neg = torch.where(wins & (dw < 0), -dw, zero)
     planes = torch.cat([pos, neg], 2).reshape(b * s, 2 * n, h, w)
-    return F.pad(planes, [0, fw - w, 0, fh - h])
+    return F.pad(planes, [off, fw - w - off, off, fh - h - off])
 
 
 _COMPILED: Dict[str, Callable] = {}
