@@ -140,3 +140,22 @@ def test_native_grouping_planes_equal_the_torch_planes(off):
         got = native.grouping_planes(idx, dw.to(dtype), 4, 20 + 2 * off + 3, 33 + 2 * off + 1, off)
         want = pixelwise.grouping_planes(idx, dw.to(dtype), 4, 20 + 2 * off + 3, 33 + 2 * off + 1, off)
         assert got.shape == want.shape and torch.equal(got, want)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_native_normalisations_equal_the_torch_ones(dtype):
+    """N and the N₁ gain κ, one pass per map: the torch functions' bits on random maps, constant
+    and zero maps, a single peak, negative maps and maps too small for local maxima."""
+    from avsm_torch.ops import normalization
+
+    g = torch.Generator().manual_seed(6)
+    x = torch.randn(2, 5, 37, 52, generator=g, dtype=dtype)
+    x[0, 1] = 0.7  # constant
+    x[0, 2] = 0.0  # zero
+    x[0, 3] = 0.0
+    x[0, 3, 10, 20] = 2.0  # one maximum
+    x[1, 0] = -x[1, 0].abs()  # rectified to zero for N
+    for maps in (x, x[..., :2, :], x[:, 1:4, 5:30, 7:40]):
+        assert torch.equal(native.itti_normalize(maps, 10.0), normalization.itti_normalize(maps, 10.0))
+        assert torch.equal(native.cs_gain(maps, 10.0), normalization.cs_gain(maps, 10.0))
+    assert float(native.cs_gain(x, 10.0)[0, 2]) == 0.0

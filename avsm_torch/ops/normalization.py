@@ -11,7 +11,7 @@ from typing import Tuple
 import torch
 from torch import Tensor, nn
 
-__all__ = ["lin_rescale", "itti_normalize", "cs_gain", "cs_normalize", "Rescale", "IttiNorm", "CSNorm"]
+__all__ = ["lin_rescale", "itti_normalize", "maxima_factor", "cs_gain", "cs_normalize", "Rescale", "IttiNorm", "CSNorm"]
 
 
 def _spatial_minmax(x: Tensor) -> Tuple[Tensor, Tensor]:
@@ -49,7 +49,13 @@ def _local_maxima_factor(y: Tensor, m: float) -> Tensor:
     is_max = c >= nb.clamp_min_(m / 10.0)
     n = is_max.sum(dim=(-2, -1), keepdim=True)
     s = torch.where(is_max, c, torch.zeros_like(c)).sum(dim=(-2, -1), keepdim=True)
-    mean = torch.where(s > 0, s / n.clamp(min=1).to(y.dtype), torch.zeros_like(s))
+    return maxima_factor(n, s, m)
+
+
+def maxima_factor(n: Tensor, s: Tensor, m: float) -> Tensor:
+    """(M - m̄)² from the count ``n`` (int) and the sum ``s`` of the local maxima, (…, 1, 1):
+    M² for a single maximum, 1 for none."""
+    mean = torch.where(s > 0, s / n.clamp(min=1).to(s.dtype), torch.zeros_like(s))
     many = (m - mean) * (m - mean)
     one = torch.full_like(mean, m * m)
     return torch.where(n > 1, many, torch.where(n == 1, one, torch.ones_like(mean)))

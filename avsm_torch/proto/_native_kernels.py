@@ -3,7 +3,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["bo_wta", "planes"]
+__all__ = ["bo_wta", "planes", "rescale_maxima"]
 
 
 @njit(parallel=True, cache=True, nogil=True, boundscheck=False)
@@ -115,3 +115,68 @@ def planes(idx, dw, n, off, zero, out):  # pragma: no cover - compiled
                     out[i, idx[i, r, x], y, x + off] = d
                 elif d < zero:
                     out[i, n + idx[i, r, x], y, x + off] = -d
+
+
+@njit(parallel=True, cache=True, nogil=True, boundscheck=False)
+def rescale_maxima(x, absolute, m, tenth, one, zero, y_out, z_out, counts, ymax, xmax):  # pragma: no cover - compiled
+    """Per map of x (N, H, W): y = Lin_[0,m]([x]₊ or |x|) into y_out, its interior 4-neighbour
+    local maxima >= m/10 masked into z_out (N, H-2, W-2; 0 elsewhere), their count, max(y) and
+    the largest rectified (or absolute) input."""
+    n_maps = x.shape[0]
+    h = x.shape[1]
+    w = x.shape[2]
+    for i in prange(n_maps):
+        v0 = x[i, 0, 0]
+        if absolute:
+            v0 = abs(v0)
+        elif not v0 > zero:
+            v0 = zero
+        mn = v0
+        mx = v0
+        for r in range(h):
+            for c in range(w):
+                v = x[i, r, c]
+                if absolute:
+                    v = abs(v)
+                elif not v > zero:
+                    v = zero
+                if v < mn:
+                    mn = v
+                if v > mx:
+                    mx = v
+        xmax[i] = mx
+        rng = mx - mn
+        flat = rng == zero
+        safe = one if flat else rng
+        const = zero if mx == zero else m * (one / (one + one))
+        top = zero
+        for r in range(h):
+            for c in range(w):
+                if flat:
+                    yv = const
+                else:
+                    v = x[i, r, c]
+                    if absolute:
+                        v = abs(v)
+                    elif not v > zero:
+                        v = zero
+                    yv = (v - mn) / safe * m + zero
+                y_out[i, r, c] = yv
+                if r == 0 and c == 0:
+                    top = yv
+                elif yv > top:
+                    top = yv
+        ymax[i] = top
+        cnt = 0
+        for r in range(1, h - 1):
+            for c in range(1, w - 1):
+                ctr = y_out[i, r, c]
+                nb = max(max(y_out[i, r - 1, c], y_out[i, r + 1, c]), max(y_out[i, r, c - 1], y_out[i, r, c + 1]))
+                if nb < tenth:
+                    nb = tenth
+                if ctr >= nb:
+                    z_out[i, r - 1, c - 1] = ctr
+                    cnt += 1
+                else:
+                    z_out[i, r - 1, c - 1] = zero
+        counts[i] = cnt

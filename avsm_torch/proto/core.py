@@ -316,6 +316,9 @@ class ProtoObjectCore(nn.Module):
         n_sub = cs[0].shape[1]
         step = self.subchannels_per_pass(cs[0])
         spare: Optional[Tensor] = None  # the last pass's side table, whose memory the next reuses
+        native_here = False  # the native kernels for the pixel-local chains and normalisations
+        if not torch.jit.is_scripting():
+            native_here = self._native_here(edges[0])
         for s0 in range(0, n_sub, step):
             s1 = min(n_sub, s0 + step)
             # N₁ of each level: L = κ·[S]₊, D = κ·[−S]₊; border ownership forms its input
@@ -325,7 +328,10 @@ class ProtoObjectCore(nn.Module):
             for s in cs:
                 with torch.autograd.profiler.record_function("avsm.cs_normalization"):
                     part.append(s[:, s0:s1])
-                    gain.append(cs_gain(part[-1], self.norm_m))  # per sub-channel
+                    if native_here:
+                        gain.append(native.cs_gain(part[-1], self.norm_m))  # per sub-channel
+                    else:
+                        gain.append(cs_gain(part[-1], self.norm_m))
             with torch.autograd.profiler.record_function("avsm.border_ownership"):
                 side = self.bo.side_table(part, part, spare, gain)
             part.clear()
@@ -336,13 +342,13 @@ class ProtoObjectCore(nn.Module):
                 h_k, w_k = edges[k].shape[-2], edges[k].shape[-1]
                 rows = self.band_rows(s1 - s0, edges[k])
                 if not torch.jit.is_scripting():  # TorchScript compiles only the eager path
-                    if self._native_here(edges[k]) or self._fused_here():
-                        if self._native_here(edges[k]):
+                    if native_here or self._fused_here():
+                        if native_here:
                             g = self._level_native(side, k, edges[k], source)
                         else:
                             g = self._level_fused(side.table, side.sizes, side.lead, k, edges[k], source)
                         with torch.autograd.profiler.record_function("avsm.normalization"):
-                            g = itti_normalize(g, self.norm_m)
+                            g = native.itti_normalize(g, self.norm_m) if native_here else itti_normalize(g, self.norm_m)
                             per_level[k] = per_level[k].index_add(1, channel, g)
                         continue
                 if rows >= h_k:

@@ -32,7 +32,9 @@ import numpy as np
 import torch
 from torch import Tensor
 
-__all__ = ["available", "warm_up", "bo_winners", "grouping_planes"]
+from ..ops import normalization
+
+__all__ = ["available", "warm_up", "bo_winners", "grouping_planes", "itti_normalize", "cs_gain"]
 
 _KERNELS: Dict[str, Any] = {}
 _LOCK = threading.Lock()
@@ -53,6 +55,7 @@ def _build() -> Dict[str, Any]:
 
     _KERNELS["bo_wta"] = _native_kernels.bo_wta
     _KERNELS["planes"] = _native_kernels.planes
+    _KERNELS["rescale_maxima"] = _native_kernels.rescale_maxima
     _KERNELS["numba"] = _native_kernels.numba
     return _KERNELS
 
@@ -73,6 +76,8 @@ def warm_up(dtype: torch.dtype = torch.float32) -> None:
         1.0,
     )
     grouping_planes(idx, dw, n, 2, 2)
+    itti_normalize(torch.zeros(1, 1, 3, 3, dtype=dtype), 10.0)
+    cs_gain(torch.zeros(1, 1, 3, 3, dtype=dtype), 10.0)
 
 
 def _threads(kernels: Dict[str, Any]) -> None:
@@ -167,3 +172,57 @@ def grouping_planes(idx: Tensor, dw: Tensor, n: int, fh: int, fw: int, off: int 
             out.numpy(),
         )
     return out
+
+
+def _rescale_maxima(x: Tensor, absolute: bool, m: float) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+    """y = Lin_[0,M]([x]₊ or |x|) per map of x (..., H >= 3, W >= 3); the masked interior
+    local maxima of y (..., H-2, W-2), their count, max y and max of the rectified input."""
+    kernels = _build()
+    lead = list(x.shape[:-2])
+    h, w = x.shape[-2], x.shape[-1]
+    flat = x.contiguous().view(-1, h, w)
+    y = torch.empty(lead + [h, w], dtype=x.dtype)
+    z = torch.empty(lead + [h - 2, w - 2], dtype=x.dtype)
+    counts = torch.empty(lead + [1, 1], dtype=torch.int64)
+    ymax = torch.empty(lead + [1, 1], dtype=x.dtype)
+    xmax = torch.empty(lead + [1, 1], dtype=x.dtype)
+    real = np.float64 if x.dtype == torch.float64 else np.float32
+    with _LOCK:
+        _threads(kernels)
+        kernels["rescale_maxima"](
+            flat.numpy(),
+            bool(absolute),
+            real(m),
+            real(m / 10.0),
+            real(1.0),
+            real(0.0),
+            y.view(-1, h, w).numpy(),
+            z.view(-1, h - 2, w - 2).numpy(),
+            counts.view(-1).numpy(),
+            ymax.view(-1).numpy(),
+            xmax.view(-1).numpy(),
+        )
+    return y, z, counts, ymax, xmax
+
+
+def itti_normalize(x: Tensor, m: float = 10.0) -> Tensor:
+    """:func:`~avsm_torch.ops.normalization.itti_normalize` of CPU maps (..., H, W): the
+    rectification, the stretch to [0, M] and the local-maxima search in one pass per map, the
+    same bits (the maxima's sum is torch's reduction of the same masked plane)."""
+    h, w = x.shape[-2], x.shape[-1]
+    if h < 3 or w < 3:
+        return normalization.itti_normalize(x, m)
+    y, z, counts, _, _ = _rescale_maxima(x, False, m)
+    s = z.sum(dim=(-2, -1), keepdim=True)
+    return y * normalization.maxima_factor(counts, s, m)
+
+
+def cs_gain(s: Tensor, m: float = 10.0) -> Tensor:
+    """:func:`~avsm_torch.ops.normalization.cs_gain` of CPU CS maps (..., H, W), (..., 1, 1): the
+    same bits, the stretch and the local-maxima search in one pass per map."""
+    h, w = s.shape[-2], s.shape[-1]
+    if h < 3 or w < 3:
+        return normalization.cs_gain(s, m)
+    _, z, counts, y_max, t_max = _rescale_maxima(s, True, m)
+    n_max = y_max * normalization.maxima_factor(counts, z.sum(dim=(-2, -1), keepdim=True), m)
+    return torch.where(t_max > 0, n_max / torch.where(t_max > 0, t_max, torch.ones_like(t_max)), torch.zeros_like(t_max))
