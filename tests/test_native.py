@@ -66,6 +66,10 @@ def test_native_level_step_matches_each_torch_stage():
             edges.append(c)
         ld = [cs_normalize(s, core.norm_m) for s in cs]
         side = core.bo.side_table([a for a, _ in ld], [b for _, b in ld])
+        split = core.bo.side_table([a for a, _ in ld], [b for _, b in ld], None, None, True)
+        h0, w0 = side.sizes[0]
+        assert torch.equal(split.table, side.table[h0 * w0 :])
+        assert torch.equal(split.first.reshape(-1, h0 * w0).t(), side.table[: h0 * w0])
         n = core.bo.n_orient
         for k in (0, len(edges) - 2, len(edges) - 1):
             e = edges[k]
@@ -83,6 +87,15 @@ def test_native_level_step_matches_each_torch_stage():
             got = native.bo_winners(side.table, bag, start, w_k, e, core.sub_source, side.lead[:2], n, core.bo.alpha)
             for a, want in zip(got, (idx, dw, bpw, bmw, c)):
                 assert a.shape == want.shape and torch.equal(a, want)
+            # the first level held apart (plane-major) and the table of the others
+            if k < len(edges) - 1:
+                bag2, start2 = core.bo._bag_index_split(split.sizes, k, e.device), 0
+            else:
+                bag2, start2 = bag, split.table.shape[0] - h_k * w_k
+            first = split.first if k == 0 else None
+            got2 = native.bo_winners(split.table, bag2, start2, w_k, e, core.sub_source, split.lead[:2], n, core.bo.alpha, first)
+            for a, want in zip(got2, (idx, dw, bpw, bmw, c)):
+                assert torch.equal(a, want)
             planes = native.grouping_planes(idx, dw, n, h_k + 5, w_k + 7)
             assert torch.equal(planes[:, :, h_k:], torch.zeros_like(planes[:, :, h_k:]))
             assert torch.equal(planes[..., w_k:], torch.zeros_like(planes[..., w_k:]))

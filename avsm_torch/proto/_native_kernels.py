@@ -7,7 +7,11 @@ __all__ = ["bo_wta", "planes", "rescale_maxima"]
 
 
 @njit(parallel=True, cache=True, nogil=True, boundscheck=False)
-def bo_wta(table, bag, start, w, edge, source, alpha, one, zero, n, idx_out, dw_out, bp_out, bm_out, cpart):  # pragma: no cover - compiled
+def bo_wta(table, first, bag, start, w, edge, source, alpha, one, zero, n, idx_out, dw_out, bp_out, bm_out, cpart):  # pragma: no cover - compiled
+    """One level's cross-scale sums, BO responses, winner-take-all and padding values; with
+    ``first`` (Q, H·W) non-empty, the level's own side products come from it (plane-major) and
+    ``bag`` lists the coarser levels' table rows only."""
+    use_first = first.shape[1] > 0
     b_n = idx_out.shape[0]
     s_n = idx_out.shape[1]
     q_n = table.shape[1]
@@ -23,8 +27,17 @@ def bo_wta(table, bag, start, w, edge, source, alpha, one, zero, n, idx_out, dw_
         won = np.empty(w, np.int64)
         p0 = y * w
         # cross-scale sum: the bag of table rows of every pixel of the row, in level order
+        if use_first:
+            for q in range(q_n):
+                for x in range(w):
+                    acc[x, q] = first[q, p0 + x]
         for x in range(w):
-            if nb == 0:
+            if use_first:
+                for j in range(nb):
+                    r = bag[p0 + x, j]
+                    for q in range(q_n):
+                        acc[x, q] += table[r, q]
+            elif nb == 0:
                 r = start + p0 + x
                 for q in range(q_n):
                     acc[x, q] = table[r, q]

@@ -38,11 +38,14 @@ class SideTable(NamedTuple):
             column per plane.
         sizes: [H_l, W_l] of every level.
         lead: [B, S, P], the planes' leading shape.
+        first: (B, S, P, H_0, W_0) the first level's products, plane-major, when the table
+            holds only the levels from the second on (the native kernels' layout); else empty.
     """
 
     table: Tensor
     sizes: List[List[int]]
     lead: List[int]
+    first: Tensor
 
 
 class BorderOwnership(nn.Module):
@@ -193,6 +196,18 @@ class BorderOwnership(nn.Module):
             return False
         return self.fft == "always" or min(h, w) >= self.fft_min_side
 
+    def _bag_index_split(self, sizes: List[List[int]], k: int, device: torch.device) -> Tensor:
+        """:meth:`_bag_index` for a table without the first level (``split_first``): the rows
+        shifted by H_0·W_0, and for k = 0 without the first column (the level itself)."""
+        key = "split" + str(k) + ":" + ",".join([str(hw[0]) + "x" + str(hw[1]) for hw in sizes]) + str(device)
+        if key not in self._cache:
+            full = self._bag_index(sizes, k, device)
+            shift = sizes[0][0] * sizes[0][1]
+            idx = full[:, 1:] - shift if k == 0 else full - shift
+            del self._cache["bag" + str(k) + ":" + ",".join([str(hw[0]) + "x" + str(hw[1]) for hw in sizes]) + str(device)]
+            self._cache[key] = idx.contiguous()
+        return self._cache[key]
+
     def _bag_index(self, sizes: List[List[int]], k: int, device: torch.device) -> Tensor:
         """(H_k·W_k, L − k) rows of the pixel table that feed each pixel of target level k."""
         key = "bag" + str(k) + ":" + ",".join([str(hw[0]) + "x" + str(hw[1]) for hw in sizes]) + str(device)
@@ -218,7 +233,12 @@ class BorderOwnership(nn.Module):
         return self._cache[key]
 
     def side_table(
-        self, light: List[Tensor], dark: List[Tensor], buffer: Optional[Tensor] = None, gain: Optional[List[Tensor]] = None
+        self,
+        light: List[Tensor],
+        dark: List[Tensor],
+        buffer: Optional[Tensor] = None,
+        gain: Optional[List[Tensor]] = None,
+        split_first: bool = False,
     ) -> SideTable:
         """Weighted side products base^(l-1) · V^l of every level, as one pixel table (a row per
         pixel of every level, in level order; a column per plane). Each level's products are
@@ -226,7 +246,10 @@ class BorderOwnership(nn.Module):
         it at a time. ``buffer``: the table of an earlier pass whose values are no longer needed;
         its memory is reused where large enough and no gradient is recorded (at 3840×1920 a
         fresh table is 0.5 GB of new pages per group of sub-channels). ``gain``: κ of every
-        level, with ``light`` the CS responses themselves (:meth:`side_activity`)."""
+        level, with ``light`` the CS responses themselves (:meth:`side_activity`).
+        ``split_first``: the first level is written plane-major into ``first`` (a contiguous
+        copy of the bank's crops, not a transposing one) and the table holds the other levels,
+        for :mod:`~avsm_torch.proto.native` (the first level is half of all pixels)."""
         levels = len(light)
         lead = [int(d) for d in light[0].shape[:-2]]
         planes = lead[0] * lead[1] * self.weight.shape[0]
@@ -234,6 +257,13 @@ class BorderOwnership(nn.Module):
         rows = 0
         for hw in sizes:
             rows += hw[0] * hw[1]
+        p = int(self.weight.shape[0])
+        first = torch.empty(0, dtype=light[0].dtype, device=light[0].device)
+        l0 = 0
+        if split_first:
+            first = torch.empty(lead[0], lead[1], p, sizes[0][0], sizes[0][1], dtype=light[0].dtype, device=light[0].device)
+            rows -= sizes[0][0] * sizes[0][1]
+            l0 = 1
         if (
             buffer is not None
             and not torch.is_grad_enabled()
@@ -244,8 +274,14 @@ class BorderOwnership(nn.Module):
             table = buffer.reshape(-1)[: rows * planes].view(rows, planes)
         else:
             table = torch.empty(rows, planes, dtype=light[0].dtype, device=light[0].device)
+        if split_first:
+            with torch.autograd.profiler.record_function("avsm.bo.side_activity"):
+                if gain is None:
+                    self.side_activity(light[0], dark[0], 1.0, first)
+                else:
+                    self.side_activity(light[0], light[0], 1.0, first, gain[0])
         offset = 0
-        for l in range(levels):
+        for l in range(l0, levels):
             n_px = sizes[l][0] * sizes[l][1]
             # written already weighted by base^(l-1), transposed into the table's pixel rows
             # (autograd-safe: CopySlices)
@@ -256,7 +292,7 @@ class BorderOwnership(nn.Module):
                 else:
                     self.side_activity(light[l], light[l], self.base**l, dst, gain[l])
             offset += n_px
-        return SideTable(table, sizes, lead + [int(self.weight.shape[0])])
+        return SideTable(table, sizes, lead + [p], first)
 
     def cross_scale(self, side: SideTable, k: int, r0: int = 0, r1: int = -1) -> Tensor:
         """Ṽ^k = Σ_{l>=k} base^(l-1) · Z_nn(V^l; size_k) on rows [r0, r1) of level k (all rows by

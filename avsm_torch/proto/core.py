@@ -232,19 +232,33 @@ class ProtoObjectCore(nn.Module):
         return not (torch.is_grad_enabled() and edge.requires_grad)
 
     @torch.jit.unused
+    def _native_gain(self, s: Tensor) -> Tensor:
+        """κ of N₁ through :func:`~avsm_torch.proto.native.cs_gain` (the same bits)."""
+        return native.cs_gain(s, self.norm_m)
+
+    @torch.jit.unused
+    def _native_norm(self, g: Tensor) -> Tensor:
+        """N through :func:`~avsm_torch.proto.native.itti_normalize` (the same bits)."""
+        return native.itti_normalize(g, self.norm_m)
+
+    @torch.jit.unused
     def _level_native(self, side: SideTable, k: int, edge: Tensor, source: Tensor) -> Tensor:
         """Grouping G of level k, (B, S, H_k, W_k), through the native kernels: the same bits as
         the eager blocks."""
         sizes = side.sizes
         h_k, w_k = sizes[k][0], sizes[k][1]
+        split = side.first.numel() > 0  # the first level held apart, plane-major
+        first: Optional[Tensor] = side.first if split and k == 0 else None
         if k < len(sizes) - 1:
-            bag = self.bo._bag_index(sizes, k, edge.device)
+            bag = self.bo._bag_index_split(sizes, k, edge.device) if split else self.bo._bag_index(sizes, k, edge.device)
             start = 0
         else:
             bag = torch.empty(h_k * w_k, 0, dtype=torch.int32)
             start = side.table.shape[0] - h_k * w_k
         with torch.autograd.profiler.record_function("avsm.border_ownership"):
-            idx, dw, bpw, bmw, c = native.bo_winners(side.table, bag, start, w_k, edge, source, side.lead[:2], self.bo.n_orient, self.bo.alpha)
+            idx, dw, bpw, bmw, c = native.bo_winners(
+                side.table, bag, start, w_k, edge, source, side.lead[:2], self.bo.n_orient, self.bo.alpha, first
+            )
         with torch.autograd.profiler.record_function("avsm.grouping"):
             return self.grouping.group_fused(idx, dw, bpw, bmw, c, native.grouping_planes)
 
@@ -253,7 +267,7 @@ class ProtoObjectCore(nn.Module):
         """Grouping G of level k, (B, S, H_k, W_k), through the compiled pixel-local chains
         (:mod:`~avsm_torch.proto.pixelwise`) from the fields of the side table: the same
         values as the eager blocks."""
-        side = SideTable(table, sizes, lead_)
+        side = SideTable(table, sizes, lead_, torch.empty(0, dtype=table.dtype))
         fns = pixelwise.compiled()
         b, s = side.lead[0], side.lead[1]
         n = self.bo.n_orient
@@ -328,12 +342,13 @@ class ProtoObjectCore(nn.Module):
             for s in cs:
                 with torch.autograd.profiler.record_function("avsm.cs_normalization"):
                     part.append(s[:, s0:s1])
-                    if native_here:
-                        gain.append(native.cs_gain(part[-1], self.norm_m))  # per sub-channel
-                    else:
+                    if not torch.jit.is_scripting():  # TorchScript compiles only the torch path
+                        if native_here:
+                            gain.append(self._native_gain(part[-1]))  # per sub-channel
+                    if len(gain) < len(part):
                         gain.append(cs_gain(part[-1], self.norm_m))
             with torch.autograd.profiler.record_function("avsm.border_ownership"):
-                side = self.bo.side_table(part, part, spare, gain)
+                side = self.bo.side_table(part, part, spare, gain, native_here)
             part.clear()
             gain.clear()
             source = self.sub_source[s0:s1]
@@ -348,7 +363,7 @@ class ProtoObjectCore(nn.Module):
                         else:
                             g = self._level_fused(side.table, side.sizes, side.lead, k, edges[k], source)
                         with torch.autograd.profiler.record_function("avsm.normalization"):
-                            g = native.itti_normalize(g, self.norm_m) if native_here else itti_normalize(g, self.norm_m)
+                            g = self._native_norm(g) if native_here else itti_normalize(g, self.norm_m)  # eager only
                             per_level[k] = per_level[k].index_add(1, channel, g)
                         continue
                 if rows >= h_k:

@@ -26,7 +26,7 @@ from __future__ import annotations
 import importlib.util
 import os
 import threading
-from typing import Any, Dict, List, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 import torch
@@ -86,7 +86,16 @@ def _threads(kernels: Dict[str, Any]) -> None:
 
 
 def bo_winners(
-    table: Tensor, bag: Tensor, start: int, w: int, edge: Tensor, source: Tensor, lead: List[int], n: int, alpha: float
+    table: Tensor,
+    bag: Tensor,
+    start: int,
+    w: int,
+    edge: Tensor,
+    source: Tensor,
+    lead: List[int],
+    n: int,
+    alpha: float,
+    first: Optional[Tensor] = None,
 ) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
     """Cross-scale sums, BO responses, winner-take-all and inhibitory padding values of a level.
 
@@ -103,6 +112,9 @@ def bo_winners(
         lead: [B, S].
         n: orientations.
         alpha: BO gain.
+        first: (B, S, 2n, H, W) the level's own side products, plane-major (the first level of a
+            :class:`~avsm_torch.proto.border_ownership.SideTable` held apart); ``bag`` then
+            lists only the coarser levels' rows.
 
     Returns:
         idx (B, S, 1, H, W) int64 winning orientation (ties: lowest index); its δ, B⁺ and B⁻,
@@ -121,10 +133,15 @@ def bo_winners(
     bmw = torch.empty_like(dw)
     cpart = torch.empty(h, b * s, 2 * n, dtype=dtype)
     flat = [b, s, h * w]
+    if first is None:
+        own = torch.empty(table.shape[1], 0, dtype=dtype)
+    else:
+        own = first.contiguous().view(table.shape[1], h * w)
     with _LOCK:  # numba's thread pool takes one caller at a time
         _threads(kernels)
         kernels["bo_wta"](
             table.contiguous().numpy(),
+            own.numpy(),
             bag.contiguous().numpy(),
             int(start),
             int(w),
