@@ -172,3 +172,35 @@ def test_native_normalisations_equal_the_torch_ones(dtype):
         assert torch.equal(native.itti_normalize(maps, 10.0), normalization.itti_normalize(maps, 10.0))
         assert torch.equal(native.cs_gain(maps, 10.0), normalization.cs_gain(maps, 10.0))
     assert float(native.cs_gain(x, 10.0)[0, 2]) == 0.0
+
+
+def test_native_kernels_propagate_nan_and_inf_as_the_torch_operators_do():
+    """A broken configuration (α_bo = inf) or a non-finite map must stay non-finite, as in the
+    torch path, so that the models' finiteness checks still name the channel."""
+    from avsm_torch.ops import normalization
+
+    g = torch.Generator().manual_seed(8)
+    maps = torch.rand(1, 3, 20, 30, generator=g)
+    maps[0, 0, 4, 5] = float("nan")
+    maps[0, 1, 7, 9] = float("inf")
+    for got, want in [
+        (native.itti_normalize(maps), normalization.itti_normalize(maps)),
+        (native.cs_gain(maps), normalization.cs_gain(maps)),
+    ]:
+        torch.testing.assert_close(got, want, rtol=0, atol=0, equal_nan=True)
+    idx = torch.randint(0, 4, (1, 2, 1, 6, 7), generator=g)
+    dw = torch.randn(1, 2, 1, 6, 7, generator=g)
+    dw[0, 0, 0, 2, 3] = float("nan")
+    want = torch.zeros(2, 8, 9, 8)  # the eager path's planes: relu(±δ) scattered to the winner's planes
+    src = torch.cat([torch.relu(dw), torch.relu(-dw)], 2).reshape(2, 2, 6, 7)
+    want[:, :, :6, :7].scatter_(1, torch.cat([idx, idx + 4], 2).reshape(2, 2, 6, 7), src)
+    got = native.grouping_planes(idx, dw, 4, 9, 8)
+    assert bool(got.isnan().any())
+    torch.testing.assert_close(got, want, rtol=0, atol=0, equal_nan=True)
+    m = avsm_torch.create_model("russell2014")
+    m.core.bo.alpha = float("inf")
+    x = torch.rand(1, 3, 40, 56, generator=g)
+    for flag in (True, False):
+        m.core.native = flag
+        with pytest.raises(ValueError, match="came out NaN or inf"), torch.no_grad():
+            m(x)

@@ -71,10 +71,11 @@ def bo_wta(table, first, bag, start, w, edge, source, alpha, one, zero, n, idx_o
                         p2 = (t2 + one) * e
                         m2 = (-t2 + one) * e
                         m1 = (-t1 + one) * e
-                        p1 = p1 if p1 > zero else zero
-                        p2 = p2 if p2 > zero else zero
-                        m2 = m2 if m2 > zero else zero
-                        m1 = m1 if m1 > zero else zero
+                        # relu as torch's: NaN passes through
+                        p1 = zero if p1 <= zero else p1
+                        p2 = zero if p2 <= zero else p2
+                        m2 = zero if m2 <= zero else m2
+                        m1 = zero if m1 <= zero else m1
                         bp = p1 + p2
                         bm = m2 + m1
                         mag = abs(bp - bm)
@@ -84,9 +85,10 @@ def bo_wta(table, first, bag, start, w, edge, source, alpha, one, zero, n, idx_o
                             bmw[x] = bm
                             won[x] = 0
                         else:
-                            # strict '>': ties keep the lowest orientation
+                            # strict '>': ties keep the lowest orientation; the running
+                            # maximum propagates NaN as torch.maximum does
                             gt = mag > best[x]
-                            best[x] = mag if gt else best[x]
+                            best[x] = mag if (gt or mag != mag) else best[x]
                             bpw[x] = bp if gt else bpw[x]
                             bmw[x] = bm if gt else bmw[x]
                             won[x] = o if gt else won[x]
@@ -128,10 +130,13 @@ def planes(idx, dw, n, off, zero, out):  # pragma: no cover - compiled
                     out[i, idx[i, r, x], y, x + off] = d
                 elif d < zero:
                     out[i, n + idx[i, r, x], y, x + off] = -d
+                elif d != d:  # NaN reaches both planes, as relu(δ) and relu(−δ) do
+                    out[i, idx[i, r, x], y, x + off] = d
+                    out[i, n + idx[i, r, x], y, x + off] = d
 
 
 @njit(parallel=True, cache=True, nogil=True, boundscheck=False)
-def rescale_maxima(x, absolute, m, tenth, one, zero, y_out, z_out, counts, ymax, xmax):  # pragma: no cover - compiled
+def rescale_maxima(x, absolute, m, tenth, one, zero, nan_v, y_out, z_out, counts, ymax, xmax):  # pragma: no cover - compiled
     """Per map of x (N, H, W): y = Lin_[0,m]([x]₊ or |x|) into y_out, its interior 4-neighbour
     local maxima >= m/10 masked into z_out (N, H-2, W-2; 0 elsewhere), their count, max(y) and
     the largest rectified (or absolute) input."""
@@ -142,21 +147,27 @@ def rescale_maxima(x, absolute, m, tenth, one, zero, y_out, z_out, counts, ymax,
         v0 = x[i, 0, 0]
         if absolute:
             v0 = abs(v0)
-        elif not v0 > zero:
+        elif v0 <= zero:
             v0 = zero
         mn = v0
         mx = v0
+        nan = False
         for r in range(h):
             for c in range(w):
                 v = x[i, r, c]
                 if absolute:
                     v = abs(v)
-                elif not v > zero:
+                elif v <= zero:  # relu as torch's: NaN passes through
                     v = zero
                 if v < mn:
                     mn = v
                 if v > mx:
                     mx = v
+                if v != v:
+                    nan = True
+        if nan:  # torch's min and max propagate NaN
+            mn = nan_v
+            mx = mn
         xmax[i] = mx
         rng = mx - mn
         flat = rng == zero
@@ -171,13 +182,13 @@ def rescale_maxima(x, absolute, m, tenth, one, zero, y_out, z_out, counts, ymax,
                     v = x[i, r, c]
                     if absolute:
                         v = abs(v)
-                    elif not v > zero:
+                    elif v <= zero:
                         v = zero
                     yv = (v - mn) / safe * m + zero
                 y_out[i, r, c] = yv
                 if r == 0 and c == 0:
                     top = yv
-                elif yv > top:
+                elif yv > top or yv != yv:  # amax propagates NaN
                     top = yv
         ymax[i] = top
         cnt = 0

@@ -213,6 +213,7 @@ def _rescale_maxima(x: Tensor, absolute: bool, m: float) -> Tuple[Tensor, Tensor
             real(m / 10.0),
             real(1.0),
             real(0.0),
+            real(np.nan),
             y.view(-1, h, w).numpy(),
             z.view(-1, h - 2, w - 2).numpy(),
             counts.view(-1).numpy(),
