@@ -13,7 +13,12 @@ peak memory is that size's own. ``--baseline REV`` runs the same measurement on 
 revision (checked out into a temporary worktree) in the same run, up to ``--baseline-max-mp``
 megapixels (the code before the speed work takes minutes per frame beyond ~1 MP), and prints the
 ratio. The per-stage shares come from the ``avsm.*`` profiler labels the modules carry.
-The ``torch.compile`` path (``--no-compile`` leaves it out) gets two columns: its first call (compile time included) and its steady state.
+``torch-ops ms`` is the same size with ``AVSM_NATIVE=0``: the core's pixel-local chains as torch
+operators instead of the numba kernels (``avsm_torch.proto.native``), with the ratio.
+The ``torch.compile`` path (``--no-compile`` leaves it out) gets two columns: its first call
+(compile time included) and its steady state; it runs with ``AVSM_NATIVE=0``, because on the CPU
+the native kernels take precedence over the compiled chains (``compile=True`` serves CUDA and
+machines without numba).
 avsm1 runs on a frame, the next frame (the panorama turned by 3 pixels) and 64-microphone audio.
 """
 from __future__ import annotations
@@ -126,14 +131,19 @@ def _reference_seconds() -> Dict[Tuple[int, int], Tuple[str, float]]:
 
 
 def measure(tree: Path, name: str, h: int, w: int, dtype: str, threads: int, compile_: bool = False,
-            shares: bool = False, timeout: Optional[float] = None) -> Optional[dict]:
-    """One size in a fresh subprocess on the package in ``tree``; None if it failed or timed out."""
+            shares: bool = False, timeout: Optional[float] = None, native: bool = True) -> Optional[dict]:
+    """One size in a fresh subprocess on the package in ``tree``; None if it failed or timed out.
+    ``native=False`` runs it with ``AVSM_NATIVE=0`` (the torch operators, or inductor's chains
+    with ``compile_``, instead of the numba kernels)."""
     px = h * w
     repeats = 5 if px <= 200_000 else 3 if px <= 1_000_000 else 2 if px <= 2_500_000 else 1
     args = [sys.executable, "-c", WORKER, str(tree), name, str(h), str(w), dtype, str(threads), str(repeats),
             "1" if compile_ else "0", "1" if shares else "0", "1" if TUNE_ALLOCATOR else "0"]
     try:
-        res = subprocess.run(args, capture_output=True, text=True, timeout=timeout)
+        env = dict(os.environ)
+        if not native:
+            env["AVSM_NATIVE"] = "0"
+        res = subprocess.run(args, capture_output=True, text=True, timeout=timeout, env=env)
     except subprocess.TimeoutExpired:
         return {"error": f"timed out after {timeout:.0f} s"}
     for line in res.stdout.splitlines():
@@ -170,6 +180,7 @@ def report(models: List[str], sizes: List[Tuple[int, int]], dtype: str, threads:
                 head = f"{'size':>10} {'MP':>6} {'ms/frame':>10} {'ms/MP':>8} {'peak RSS':>9}"
                 if baseline:
                     head += f" {'baseline ms':>12} {'speed-up':>9}"
+                head += f" {'torch-ops ms':>12} {'native x':>8}"
                 if compile_:
                     head += f" {'compile s':>10} {'compiled ms':>12}"
                 print(head + "   vs reference (Octave)")
@@ -192,8 +203,13 @@ def report(models: List[str], sizes: List[Tuple[int, int]], dtype: str, threads:
                                 line += f" {'(' + (b or {}).get('error', 'failed')[:10] + ')':>12} {'':>9}"
                         else:
                             line += f" {'-':>12} {'':>9}"
+                    t = measure(ROOT, name, h, w, dtype, threads, timeout=timeout, native=False)
+                    if t is not None and "error" not in t:
+                        line += f" {1000 * t['seconds']:12.1f} {t['seconds'] / r['seconds']:7.2f}x"
+                    else:
+                        line += f" {'failed':>12} {'':>8}"
                     if compile_:
-                        c = measure(ROOT, name, h, w, dtype, threads, compile_=True, timeout=timeout)
+                        c = measure(ROOT, name, h, w, dtype, threads, compile_=True, timeout=timeout, native=False)
                         if c is not None and "error" not in c:
                             line += f" {c['first_s']:10.1f} {1000 * c['seconds']:12.1f}"
                         else:

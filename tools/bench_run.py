@@ -66,9 +66,10 @@ def run(threads: int = 2, with_baseline: bool = True) -> None:
 
 def _compiled_line(threads: int) -> None:
     """``avsm run --compile`` on the same scene, twice in this process: the first run pays the
-    compilation of the pixel-local chains, the second shows the steady state a long video gets."""
+    compilation of the pixel-local chains, the second shows the steady state a long video gets.
+    With ``AVSM_NATIVE=0``: on the CPU the numba kernels take precedence over the compiled chains,
+    which serve where those do not apply (CUDA, no numba)."""
     from avsm_torch.models.compile import cpp_compiler
-    from avsm_torch.pipeline import run_video
     from avsm_torch.synthetic.av_scene import make_av_demo
 
     if cpp_compiler() is None:
@@ -76,13 +77,29 @@ def _compiled_line(threads: int) -> None:
         return
     with tempfile.TemporaryDirectory(prefix="bench_run_c_") as tmp:
         demo = make_av_demo(Path(tmp) / "input", *SIZE, seconds=SECONDS)
-        figures = []
-        for i in range(2):
-            s = run_video(demo.video, Path(tmp) / f"out{i}", audio=demo.mics, audio_format="mics", array=str(demo.layout),
-                          model="avsm1", save_maps=True, proposals=True, compile=True, progress=False, say=lambda m: None)
-            figures.append((s["frames"] / s["timings_s"]["loop"], s["timings_s"]["model"] / s["frames"]))
-    print(f"  --compile: {figures[0][0]:.3f} frames/s with the compilation in the first frame; "
-          f"{figures[1][0]:.3f} frames/s once compiled (model {1000 * figures[1][1]:.0f} ms/frame)")
+        saved = os.environ.get("AVSM_NATIVE")
+        os.environ["AVSM_NATIVE"] = "0"
+        try:
+            figures = _compiled_runs(demo, tmp)
+        finally:
+            if saved is None:
+                del os.environ["AVSM_NATIVE"]
+            else:
+                os.environ["AVSM_NATIVE"] = saved
+    print(f"  --compile (AVSM_NATIVE=0: inductor's chains instead of the numba kernels): {figures[0][0]:.3f} frames/s with the "
+          f"compilation in the first frame; {figures[1][0]:.3f} frames/s once compiled (model {1000 * figures[1][1]:.0f} ms/frame)")
+
+
+def _compiled_runs(demo, tmp: str) -> list:
+    """(frames/s of the loop, model s/frame) of two ``--compile`` runs in this process."""
+    from avsm_torch.pipeline import run_video
+
+    figures = []
+    for i in range(2):
+        s = run_video(demo.video, Path(tmp) / f"out{i}", audio=demo.mics, audio_format="mics", array=str(demo.layout),
+                      model="avsm1", save_maps=True, proposals=True, compile=True, progress=False, say=lambda m: None)
+        figures.append((s["frames"] / s["timings_s"]["loop"], s["timings_s"]["model"] / s["frames"]))
+    return figures
 
 
 def _model_stages(demo) -> dict:
