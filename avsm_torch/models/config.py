@@ -331,6 +331,10 @@ PROPOSAL_ARGS: Tuple[Arg, ...] = (
     Arg("proposals.enclosed_channels", "enclosed_channels", _boolean),
     Arg("proposals.hollow_power", "hollow_power", _real(0.0)),
     Arg("proposals.hollow_floor", "hollow_floor", _real(0.0, 1.0, hi_open=True)),
+    Arg("proposals.contrast_floor", "contrast_floor", _real(0.0, 1.0, hi_open=True)),
+    Arg("proposals.hollow_cells", "hollow_cells", _real(0.0)),
+    Arg("proposals.quiet_cuts", "quiet_cuts", _sequence(_real(0.0, lo_open=True), nonempty=False)),
+    Arg("proposals.quiet_smooth", "quiet_smooth", _integer(1)),
 )
 
 

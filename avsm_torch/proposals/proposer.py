@@ -17,8 +17,11 @@ ring for a uniform object), so the proposer cuts those levels into regions and r
    complement that touches no image border is the inside of an outline ring, one per object even
    where touching objects share an edge (their outlines join into one component) and for dim
    objects on a textured ground (a quiet hole in the ground's activity); its box grows by
-   ``enclosed_grow`` cells to take in the outline. Boxes narrower or lower than ``min_size`` are
-   dropped.
+   ``enclosed_grow`` cells to take in the outline. So does every *quiet* region (with
+   ``quiet_cuts``): the channel sum, box-filtered over ``quiet_smooth`` cells, below fractions of
+   its mean, components off the border: the quiet inside of a large low-contrast object whose
+   faint outline leaks into the ground's activity at every cut. Boxes narrower or lower than
+   ``min_size`` are dropped.
 2. **Evidence** of a box, the product of four factors in [0, 1], each with its exponent:
    *inside*, the mean of the region map F inside the box, where F is the across-scale sum of
    every level resampled onto the *region level* m (the level whose short side has about
@@ -32,7 +35,10 @@ ring for a uniform object), so the proposer cuts those levels into regions and r
    sides: an object's outline ends at its box, a fragment's continues past the side where it was
    cut; *hollowness* (with ``hollow_power``), 1 − (mean of that map in the box's core, the box
    less those inside strips) / (mean on the strips), lifted by ``hollow_floor``: a uniform
-   object is active along its outline only, a texture patch all over. Boxes that reach into the
+   object is active along its outline only, a texture patch all over; its exponent ramps up with
+   the box's shorter side to full at ``hollow_cells`` cells (a small object's outline fills its
+   box). The contrast factor of an enclosed or quiet region is lifted by ``contrast_floor`` (a
+   quiet low-contrast object is darker than its surround on F). Boxes that reach into the
    padding beyond the image are measured on the map part inside.
 3. **Vote.** A box's score is Σ_j IoU_ij · evidence_j over the candidates j of its image that
    overlap it by more than ``vote_iou`` (itself included): the box that many cuts of many levels
@@ -381,7 +387,8 @@ def _integral(x: Tensor) -> Tensor:
 
 
 def _integral_at(ii: Tensor, b: Tensor, x: Tensor, y: Tensor) -> Tensor:
-    """The integral image (B, h + 1, w + 1) at continuous corners (x, y), bilinear between its nodes."""
+    """The integral image (B, h + 1, w + 1) at continuous corners (x, y), bilinear between its nodes
+    (the four nodes of every corner gathered in one pass)."""
     h, w = ii.shape[1] - 1, ii.shape[2] - 1
     x0 = torch.floor(x).clamp(max=float(w - 1))
     y0 = torch.floor(y).clamp(max=float(h - 1))
@@ -389,10 +396,9 @@ def _integral_at(ii: Tensor, b: Tensor, x: Tensor, y: Tensor) -> Tensor:
     fy = y - y0
     flat = ii.reshape(-1)
     i = (b * (h + 1) + y0.long()) * (w + 1) + x0.long()  # flat index of the corner's node
-    a = flat[i]
-    c = flat[i + 1]
-    d = flat[i + (w + 1)]
-    e = flat[i + (w + 2)]
+    off = torch.tensor([0, 1, w + 1, w + 2], dtype=i.dtype, device=i.device)
+    v = flat[(i.view(-1, 1) + off.view(1, 4)).view(-1)].view(-1, 4)
+    a, c, d, e = v[:, 0], v[:, 1], v[:, 2], v[:, 3]
     return (a * (1 - fx) + c * fx) * (1 - fy) + (d * (1 - fx) + e * fx) * fy
 
 
@@ -403,7 +409,10 @@ def _box_sum(ii: Tensor, b: Tensor, x1: Tensor, y1: Tensor, x2: Tensor, y2: Tens
     x2 = x2.clamp(0.0, float(w))
     y1 = y1.clamp(0.0, float(h))
     y2 = y2.clamp(0.0, float(h))
-    return _integral_at(ii, b, x2, y2) - _integral_at(ii, b, x1, y2) - _integral_at(ii, b, x2, y1) + _integral_at(ii, b, x1, y1)
+    n = x1.shape[0]
+    # the four corners of every box in one lookup: (x2, y2), (x1, y2), (x2, y1), (x1, y1)
+    c = _integral_at(ii, b.repeat(4), torch.cat([x2, x1, x2, x1]), torch.cat([y2, y2, y1, y1])).view(4, n)
+    return c[0] - c[1] - c[2] + c[3]
 
 
 def _pair_iou(a: Tensor, b: Tensor) -> Tensor:
@@ -454,6 +463,20 @@ class ProtoObjectProposer(nn.Module):
             ^ hollow_power, hollowness = 1 − (mean of the finest level's channel sum in the box's
             core, the box less the tightness strips) / (mean on those strips), clamped to [0, 1]:
             a uniform object is active along its outline, a texture patch all over.
+        contrast_floor: the contrast factor of an enclosed or quiet region is (floor + (1 −
+            floor)·contrast)^contrast_power: a low-contrast object, whose quiet interior is darker
+            on the region map than its surround, keeps some evidence (0: such boxes score 0 and
+            are dropped).
+        hollow_cells: the hollowness exponent ramps from 0 to ``hollow_power`` with the box's
+            shorter side on the tightness map, full from this many cells on (a box a few cells
+            across has no core to measure); 0: the full exponent for every box.
+        quiet_cuts: also the *quiet* regions of each level's channel sum: after a box filter of
+            ``quiet_smooth`` cells, the components below these fractions of the map's mean that
+            touch no border, boxes grown like the enclosed regions (needs ``enclosed_grow`` > 0;
+            empty: none). The inside of a low-contrast object on a textured ground is quieter
+            than the ground around it, even where the ground's own quiet spots break the ring
+            of the lowest cut.
+        quiet_smooth: the box filter's width in cells (odd; 1: none).
         factor: pyramid factor f (half-octave 0.7071 by default; 0.5 full-octave).
         collapse_level: pyramid level of the saliency map (8), to check the maps' sizes.
         wrap: equirectangular panorama (circular columns; see the module notes).
@@ -482,7 +505,7 @@ class ProtoObjectProposer(nn.Module):
 
     # list attributes: their TorchScript types, as objects (this module's annotations are
     # strings under ``from __future__ import annotations``)
-    __annotations__ = {"threshold_range": List[float]}
+    __annotations__ = {"threshold_range": List[float], "quiet_cuts": List[float]}
 
     def __init__(
         self,
@@ -507,6 +530,10 @@ class ProtoObjectProposer(nn.Module):
         enclosed_channels: bool = True,
         hollow_power: float = 2.0,
         hollow_floor: float = 0.1,
+        contrast_floor: float = 0.1,
+        hollow_cells: float = 8.0,
+        quiet_cuts: Sequence[float] = (0.3, 0.6),
+        quiet_smooth: int = 3,
         factor: float = HALF_OCTAVE,
         collapse_level: int = 8,
         wrap: bool = False,
@@ -550,6 +577,13 @@ class ProtoObjectProposer(nn.Module):
             raise ValueError(f"hollow_power: expected >= 0, got {hollow_power}")
         if not 0.0 <= float(hollow_floor) < 1.0:
             raise ValueError(f"hollow_floor: expected a value in [0, 1), got {hollow_floor}")
+        if not 0.0 <= float(contrast_floor) < 1.0:
+            raise ValueError(f"contrast_floor: expected a value in [0, 1), got {contrast_floor}")
+        qc = [float(v) for v in quiet_cuts]
+        if any(not v > 0.0 for v in qc):
+            raise ValueError(f"quiet_cuts: expected fractions of the map's mean > 0, got {list(quiet_cuts)}")
+        if int(quiet_smooth) < 1 or int(quiet_smooth) % 2 != 1:
+            raise ValueError(f"quiet_smooth: expected an odd number of cells >= 1, got {quiet_smooth}")
         if not 0.0 < float(factor) < 1.0:
             raise ValueError(f"factor: expected 0 < factor < 1, got {factor}")
         if int(collapse_level) < 1:
@@ -575,6 +609,12 @@ class ProtoObjectProposer(nn.Module):
         self.enclosed_channels = bool(enclosed_channels)
         self.hollow_power = float(hollow_power)
         self.hollow_floor = float(hollow_floor)
+        self.contrast_floor = float(contrast_floor)
+        if float(hollow_cells) < 0.0:
+            raise ValueError(f"hollow_cells: expected >= 0 cells, got {hollow_cells}")
+        self.hollow_cells = float(hollow_cells)
+        self.quiet_cuts: List[float] = qc
+        self.quiet_smooth = int(quiet_smooth)
         self.factor = float(factor)
         self.collapse_level = int(collapse_level)
         self.wrap = bool(wrap)
@@ -710,9 +750,29 @@ class ProtoObjectProposer(nn.Module):
             above = torch.cat([above, ~above[sel]], dim=0)
             cut = torch.cat([cut, sel])
             hole = torch.cat([hole, torch.ones_like(sel, dtype=torch.bool)])
+        nq = len(self.quiet_cuts)
+        if self.enclosed_grow > 0.0 and nq > 0:
+            # quiet regions: the channel sum, smoothed over quiet_smooth cells, below fractions of
+            # its mean. The interior of a low-contrast object is quieter than a textured ground
+            # even where the ground's own quiet spots break the ring of the lowest cut
+            s0 = maps[:, 0:1]
+            r = self.quiet_smooth // 2
+            if r > 0:
+                if self.wrap:
+                    sm = F.avg_pool2d(F.pad(s0, [r, r, 0, 0], mode="circular"), self.quiet_smooth, 1, (r, 0), count_include_pad=False)
+                else:
+                    sm = F.avg_pool2d(s0, self.quiet_smooth, 1, r, count_include_pad=False)
+            else:
+                sm = s0
+            qa = torch.tensor(self.quiet_cuts, dtype=maps.dtype, device=maps.device).view(1, nq, 1, 1)
+            quiet = (sm < qa * s0.mean(dim=(2, 3), keepdim=True)).reshape(b * nq, h, w)
+            qcut = torch.arange(b, device=maps.device).repeat_interleave(nq) * (nm * nt)
+            above = torch.cat([above, quiet], dim=0)
+            cut = torch.cat([cut, qcut])
+            hole = torch.cat([hole, torch.ones_like(qcut, dtype=torch.bool)])
         return above, cut, hole
 
-    def _candidates(self, maps: List[Tensor], ks: List[int], cells: List[float]) -> Tuple[Tensor, Tensor, Tensor, Tensor]:
+    def _candidates(self, maps: List[Tensor], ks: List[int], cells: List[float]) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
         """Boxes of the connected components of the candidate maps of some levels at every cut level.
 
         Args:
@@ -722,7 +782,7 @@ class ProtoObjectProposer(nn.Module):
 
         Returns:
             (image index (N,), map index (N,), level (N,), boxes (N, 4) xyxy in input pixels,
-            unclipped). Without wrap the planes of all levels are labelled in one pass, each level's
+            unclipped, hole (N,) bool: an enclosed or quiet region). Without wrap the planes of all levels are labelled in one pass, each level's
             planes zero-padded to the largest level (padding joins nothing); with wrap level by level
             (each level's columns are circular at its own width).
         """
@@ -769,8 +829,8 @@ class ProtoObjectProposer(nn.Module):
         box = box.to(meta_all.dtype)
         meta = meta_all[plane]
         hole = hole_all[plane]
-        if self.enclosed_grow > 0.0 and self.enclosed_cuts > 0:
-            # an enclosed region touches no border row (and, without wrap, no border column) of its level
+        if self.enclosed_grow > 0.0 and (self.enclosed_cuts > 0 or len(self.quiet_cuts) > 0):
+            # an enclosed (or quiet) region touches no border row (and, without wrap, no border column) of its level
             inner = (box[:, 1] > 0.0) & (box[:, 3] < meta[:, 1])
             if not self.wrap:
                 inner = inner & (box[:, 0] > 0.0) & (box[:, 2] < meta[:, 2])
@@ -780,7 +840,7 @@ class ProtoObjectProposer(nn.Module):
             box = box + torch.stack([-d, -d, d, d], dim=1)
         mi = torch.div(cut_all[plane], nt, rounding_mode="floor")
         boxes = box * meta[:, 3:4]
-        return torch.div(mi, nm, rounding_mode="floor"), torch.remainder(mi, nm), meta[:, 0].long(), boxes
+        return torch.div(mi, nm, rounding_mode="floor"), torch.remainder(mi, nm), meta[:, 0].long(), boxes, hole
 
     def _box_integral(self, fmap: Tensor, x1: Tensor, x2: Tensor, w_in: float, h_in: float) -> Tuple[Tensor, Tensor, Tensor, float]:
         """Integral image of (B, h, w) ``fmap`` cut to the image, with the boxes' x extents and the
@@ -897,9 +957,8 @@ class ProtoObjectProposer(nn.Module):
         return out
 
     # ------------------------------------------------------------------- main
-    @torch.jit.export
-    def propose(self, saliency: Tensor, grouping: List[Tensor], image_size: List[int]) -> List[Dict[str, Tensor]]:
-        """Proposals from the maps themselves (the scriptable core; see the class notes)."""
+    def _scored(self, saliency: Tensor, grouping: List[Tensor], image_size: List[int]) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """Every candidate before NMS: (boxes (N, 4), scores (N,), image index, source, level)."""
         self._check(saliency, grouping, image_size)
         hh, ww = float(image_size[0]), float(image_size[1])
         bsz = saliency.shape[0]
@@ -910,6 +969,7 @@ class ProtoObjectProposer(nn.Module):
         sources: List[Tensor] = []
         lvls: List[Tensor] = []
         cands: List[Tensor] = []
+        holes: List[Tensor] = []
         if len(grouping) > 0:
             if self.wrap:
                 grouping = [g[..., : self._seam_columns(ww, k, g.shape[-1])] for k, g in enumerate(grouping)]
@@ -927,8 +987,9 @@ class ProtoObjectProposer(nn.Module):
                 lmaps.append(self._level_maps(g))
                 ks.append(k)
                 cells.append(float(self._pooling(g.shape[2], g.shape[3])) * self.factor ** (-k))  # input pixels per cell
-            bi, so, lv, bx = self._candidates(lmaps, ks, cells)
+            bi, so, lv, bx, ho = self._candidates(lmaps, ks, cells)
             bidxs.append(bi)
+            holes.append(ho)
             sources.append(so)
             lvls.append(lv)
             cands.append(bx)
@@ -941,8 +1002,9 @@ class ProtoObjectProposer(nn.Module):
             if self.wrap:
                 sal = sal[..., : self._seam_columns(ww, m, sal.shape[-1])]
             sal = sal - sal.amin(dim=(2, 3), keepdim=True)
-            bi, so, lv, bx = self._candidates([self._level_maps(sal)], [m], [float(self._pooling(sal.shape[2], sal.shape[3])) * self.factor ** (-m)])
+            bi, so, lv, bx, ho = self._candidates([self._level_maps(sal)], [m], [float(self._pooling(sal.shape[2], sal.shape[3])) * self.factor ** (-m)])
             bidxs.append(bi)
+            holes.append(ho)
             sources.append(so)
             lvls.append(lv)
             cands.append(bx)
@@ -956,6 +1018,7 @@ class ProtoObjectProposer(nn.Module):
         bidx = torch.cat(bidxs)
         source = torch.cat(sources)
         level = torch.cat(lvls)
+        hole = torch.cat(holes)
         boxes = torch.cat(cands).reshape(-1, 4)
         # clip: rows always; columns to [0, W] or, for panoramas, x1 into [0, W) and width <= W
         y1 = boxes[:, 1].clamp(0.0, hh)
@@ -970,7 +1033,7 @@ class ProtoObjectProposer(nn.Module):
         boxes = torch.stack([x1, y1, x2, y2], dim=1)
         ok = ((x2 - x1) >= max(self.min_size, 1e-6)) & ((y2 - y1) >= max(self.min_size, 1e-6))
         ok = ok & ((x2 - x1) * (y2 - y1) <= self.max_area * hh * ww)
-        boxes, bidx, source, level = boxes[ok], bidx[ok], source[ok], level[ok]
+        boxes, bidx, source, level, hole = boxes[ok], bidx[ok], source[ok], level[ok], hole[ok]
         # evidence: centre-surround contrast on the region map, tightness on the finest level
         pix = self.factor ** (-m)  # input pixels per region-level cell
         hm, wm = total.shape[1], total.shape[2]
@@ -979,10 +1042,27 @@ class ProtoObjectProposer(nn.Module):
         tb = boxes / tight_cell
         th, tw = tight_map.shape[1], tight_map.shape[2]
         tight, hollow = self._tightness(tight_map, bidx, tb[:, 0], tb[:, 1], tb[:, 2], tb[:, 3], min(float(tw), ww / tight_cell), min(float(th), hh / tight_cell))
+        # an enclosed or quiet region is quiet inside: its contrast on F may be inverted
+        cf = hole.to(contrast.dtype) * self.contrast_floor
+        contrast = cf + (1.0 - cf) * contrast
         base = inside.clamp(0.0, 1.0).pow(self.inside_power) * contrast.pow(self.contrast_power) * tight.pow(self.tight_power)
         if self.hollow_power > 0.0:
-            base = base * (self.hollow_floor + (1.0 - self.hollow_floor) * hollow).pow(self.hollow_power)
+            hp = torch.full_like(hollow, self.hollow_power)
+            if self.hollow_cells > 0.0:
+                # a box a few cells across has no quiet core to measure: the exponent ramps up with
+                # its shorter side on the tightness map, full from hollow_cells cells on
+                short = torch.minimum(tb[:, 2] - tb[:, 0], tb[:, 3] - tb[:, 1])
+                hp = hp * (short / self.hollow_cells).clamp(0.0, 1.0)
+            base = base * (self.hollow_floor + (1.0 - self.hollow_floor) * hollow).pow(hp)
         scores = self._vote(boxes, base, bidx, bsz, ww)
+        return boxes, scores, bidx, source, level
+
+    @torch.jit.export
+    def propose(self, saliency: Tensor, grouping: List[Tensor], image_size: List[int]) -> List[Dict[str, Tensor]]:
+        """Proposals from the maps themselves (the scriptable core; see the class notes)."""
+        hh, ww = float(image_size[0]), float(image_size[1])
+        bsz = saliency.shape[0]
+        boxes, scores, bidx, source, level = self._scored(saliency, grouping, image_size)
         keep_ok = scores > 0
         boxes, scores, bidx, source, level = boxes[keep_ok], scores[keep_ok], bidx[keep_ok], source[keep_ok], level[keep_ok]
         scale = 0.5 * torch.sqrt((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]))
