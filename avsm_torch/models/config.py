@@ -332,9 +332,10 @@ PROPOSAL_ARGS: Tuple[Arg, ...] = (
     Arg("proposals.hollow_power", "hollow_power", _real(0.0)),
     Arg("proposals.hollow_floor", "hollow_floor", _real(0.0, 1.0, hi_open=True)),
     Arg("proposals.contrast_floor", "contrast_floor", _real(0.0, 1.0, hi_open=True)),
-    Arg("proposals.hollow_cells", "hollow_cells", _real(0.0)),
+    Arg("proposals.hollow_size", "hollow_size", _real(0.0)),
     Arg("proposals.quiet_cuts", "quiet_cuts", _sequence(_real(0.0, lo_open=True), nonempty=False)),
     Arg("proposals.quiet_smooth", "quiet_smooth", _integer(1)),
+    Arg("proposals.nms_prefix", "nms_prefix", _integer(0)),
 )
 
 

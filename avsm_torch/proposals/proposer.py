@@ -36,7 +36,7 @@ ring for a uniform object), so the proposer cuts those levels into regions and r
    cut; *hollowness* (with ``hollow_power``), 1 − (mean of that map in the box's core, the box
    less those inside strips) / (mean on the strips), lifted by ``hollow_floor``: a uniform
    object is active along its outline only, a texture patch all over; its exponent ramps up with
-   the box's shorter side to full at ``hollow_cells`` cells (a small object's outline fills its
+   the box's shorter side to full at ``hollow_size`` input pixels (a small object's outline fills its
    box). The contrast factor of an enclosed or quiet region is lifted by ``contrast_floor`` (a
    quiet low-contrast object is darker than its surround on F). Boxes that reach into the
    padding beyond the image are measured on the map part inside.
@@ -116,7 +116,8 @@ def _run_roots(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor]:
         flat = pad.reshape(-1)
     n = b * h * wp
     # x[i] = padded cell i ^ cell i - 1 marks the transitions (the length a multiple of 8, the tail unset)
-    x = torch.zeros((n + 7) // 8 * 8, dtype=torch.bool, device=dev)
+    x = torch.empty((n + 7) // 8 * 8, dtype=torch.bool, device=dev)
+    x[n:] = False
     x[0] = flat[0]
     torch.bitwise_xor(flat[1:], flat[:-1], out=x[1:n])
     if torch.jit.is_scripting():
@@ -308,6 +309,24 @@ def basins(maps: Tensor, wrap: bool = False) -> Tensor:
     return ptr.view(b, h, w)
 
 
+def _max_pool(x: Tensor, p: int) -> Tensor:
+    """``F.max_pool2d(x, p, p, ceil_mode=True)`` of (B, C, h, w), as elementwise maxima of strided
+    slices (the last partial windows padded with -inf): the same values, a fraction of the time on
+    the CPU."""
+    b, c, h, w = x.shape[0], x.shape[1], x.shape[2], x.shape[3]
+    ho = (h + p - 1) // p
+    wo = (w + p - 1) // p
+    if ho * p != h or wo * p != w:
+        x = F.pad(x, [0, wo * p - w, 0, ho * p - h], value=-math.inf)
+    r = x[:, :, 0::p, :]
+    for i in range(1, p):
+        r = torch.maximum(r, x[:, :, i::p, :])
+    out = r[:, :, :, 0::p]
+    for i in range(1, p):
+        out = torch.maximum(out, r[:, :, :, i::p])
+    return out
+
+
 def _arc_start(occ: Tensor) -> Tensor:
     """First column after the largest circular run of unoccupied columns, per row of (K, w)."""
     k, w = occ.shape[0], occ.shape[1]
@@ -467,9 +486,9 @@ class ProtoObjectProposer(nn.Module):
             floor)·contrast)^contrast_power: a low-contrast object, whose quiet interior is darker
             on the region map than its surround, keeps some evidence (0: such boxes score 0 and
             are dropped).
-        hollow_cells: the hollowness exponent ramps from 0 to ``hollow_power`` with the box's
-            shorter side on the tightness map, full from this many cells on (a box a few cells
-            across has no core to measure); 0: the full exponent for every box.
+        hollow_size: the hollowness exponent ramps from 0 to ``hollow_power`` with the box's
+            shorter side, full from this many input pixels on (the outline's activity fills a
+            smaller box: no core to measure); 0: the full exponent for every box.
         quiet_cuts: also the *quiet* regions of each level's channel sum: after a box filter of
             ``quiet_smooth`` cells, the components below these fractions of the map's mean that
             touch no border, boxes grown like the enclosed regions (needs ``enclosed_grow`` > 0;
@@ -477,6 +496,8 @@ class ProtoObjectProposer(nn.Module):
             than the ground around it, even where the ground's own quiet spots break the ring
             of the lowest cut.
         quiet_smooth: the box filter's width in cells (odd; 1: none).
+        nms_prefix: NMS first runs over each image's this many best candidates, and over all only
+            where that keeps fewer than ``max_proposals`` (the same result, less time; 0: all at once).
         factor: pyramid factor f (half-octave 0.7071 by default; 0.5 full-octave).
         collapse_level: pyramid level of the saliency map (8), to check the maps' sizes.
         wrap: equirectangular panorama (circular columns; see the module notes).
@@ -512,7 +533,7 @@ class ProtoObjectProposer(nn.Module):
         max_proposals: int = 100,
         iou_threshold: float = 0.45,
         min_size: float = 6.0,
-        levels: int = 4,
+        levels: int = 3,
         fine_cells: float = 85.0,
         n_thresholds: int = 4,
         threshold_range: Sequence[float] = (0.04, 0.5),
@@ -531,9 +552,10 @@ class ProtoObjectProposer(nn.Module):
         hollow_power: float = 2.0,
         hollow_floor: float = 0.1,
         contrast_floor: float = 0.1,
-        hollow_cells: float = 8.0,
+        hollow_size: float = 16.0,
         quiet_cuts: Sequence[float] = (0.3, 0.6),
         quiet_smooth: int = 3,
+        nms_prefix: int = 400,
         factor: float = HALF_OCTAVE,
         collapse_level: int = 8,
         wrap: bool = False,
@@ -610,11 +632,14 @@ class ProtoObjectProposer(nn.Module):
         self.hollow_power = float(hollow_power)
         self.hollow_floor = float(hollow_floor)
         self.contrast_floor = float(contrast_floor)
-        if float(hollow_cells) < 0.0:
-            raise ValueError(f"hollow_cells: expected >= 0 cells, got {hollow_cells}")
-        self.hollow_cells = float(hollow_cells)
+        if float(hollow_size) < 0.0:
+            raise ValueError(f"hollow_size: expected >= 0 input pixels, got {hollow_size}")
+        self.hollow_size = float(hollow_size)
         self.quiet_cuts: List[float] = qc
         self.quiet_smooth = int(quiet_smooth)
+        if int(nms_prefix) < 0:
+            raise ValueError(f"nms_prefix: expected an integer >= 0 (0: all candidates at once), got {nms_prefix}")
+        self.nms_prefix = int(nms_prefix)
         self.factor = float(factor)
         self.collapse_level = int(collapse_level)
         self.wrap = bool(wrap)
@@ -719,7 +744,7 @@ class ProtoObjectProposer(nn.Module):
             maps = torch.cat([maps, g], dim=1)
         p = self._pooling(g.shape[2], g.shape[3])
         if p > 1:
-            maps = F.max_pool2d(maps, p, p, ceil_mode=True)
+            maps = _max_pool(maps, p)
         mx = maps.amax(dim=(2, 3), keepdim=True)
         return maps / torch.where(mx > 0, mx, torch.ones_like(mx))
 
@@ -750,27 +775,35 @@ class ProtoObjectProposer(nn.Module):
             above = torch.cat([above, ~above[sel]], dim=0)
             cut = torch.cat([cut, sel])
             hole = torch.cat([hole, torch.ones_like(sel, dtype=torch.bool)])
-        nq = len(self.quiet_cuts)
-        if self.enclosed_grow > 0.0 and nq > 0:
-            # quiet regions: the channel sum, smoothed over quiet_smooth cells, below fractions of
-            # its mean. The interior of a low-contrast object is quieter than a textured ground
-            # even where the ground's own quiet spots break the ring of the lowest cut
-            s0 = maps[:, 0:1]
-            r = self.quiet_smooth // 2
-            if r > 0:
-                if self.wrap:
-                    sm = F.avg_pool2d(F.pad(s0, [r, r, 0, 0], mode="circular"), self.quiet_smooth, 1, (r, 0), count_include_pad=False)
-                else:
-                    sm = F.avg_pool2d(s0, self.quiet_smooth, 1, r, count_include_pad=False)
-            else:
-                sm = s0
-            qa = torch.tensor(self.quiet_cuts, dtype=maps.dtype, device=maps.device).view(1, nq, 1, 1)
-            quiet = (sm < qa * s0.mean(dim=(2, 3), keepdim=True)).reshape(b * nq, h, w)
-            qcut = torch.arange(b, device=maps.device).repeat_interleave(nq) * (nm * nt)
-            above = torch.cat([above, quiet], dim=0)
-            cut = torch.cat([cut, qcut])
-            hole = torch.cat([hole, torch.ones_like(qcut, dtype=torch.bool)])
         return above, cut, hole
+
+    def _quiet_planes(self, maps: Tensor) -> Tuple[Tensor, Tensor]:
+        """The quiet regions of one level's (B, M, h, w) candidate maps: the channel sum,
+        box-filtered over ``quiet_smooth`` cells, below the fractions ``quiet_cuts`` of its
+        mean. The interior of a
+        low-contrast object is quieter than a textured ground even where the ground's own quiet
+        spots break the ring of the lowest cut.
+
+        Returns:
+            (planes (B·Q, h', w') bool, cut (B·Q,) int64 (the channel sum's first cut of each
+            image, see :meth:`_cut_planes`)).
+        """
+        b, nm = maps.shape[0], maps.shape[1]
+        nt = self.n_thresholds
+        nq = len(self.quiet_cuts)
+        s0 = maps[:, 0:1]
+        r = self.quiet_smooth // 2
+        if r > 0:
+            if self.wrap:
+                sm = F.avg_pool2d(F.pad(s0, [r, r, 0, 0], mode="circular"), self.quiet_smooth, 1, (r, 0), count_include_pad=False)
+            else:
+                sm = F.avg_pool2d(s0, self.quiet_smooth, 1, r, count_include_pad=False)
+        else:
+            sm = s0
+        qa = torch.tensor(self.quiet_cuts, dtype=maps.dtype, device=maps.device).view(1, nq, 1, 1)
+        quiet = (sm < qa * s0.mean(dim=(2, 3), keepdim=True)).reshape(b * nq, sm.shape[2], sm.shape[3])
+        qcut = torch.arange(b, device=maps.device).repeat_interleave(nq) * (nm * nt)
+        return quiet, qcut
 
     def _candidates(self, maps: List[Tensor], ks: List[int], cells: List[float]) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
         """Boxes of the connected components of the candidate maps of some levels at every cut level.
@@ -792,14 +825,21 @@ class ProtoObjectProposer(nn.Module):
         planes: List[Tensor] = []
         cuts: List[Tensor] = []
         holes: List[Tensor] = []
-        metas: List[Tensor] = []  # per plane: level index, h, w, cell
+        metas: List[Tensor] = []  # per plane: level index, h, w, cell, growth of an enclosed region (plane cells)
         for j in range(len(maps)):
             ab, cut, hole = self._cut_planes(maps[j])
             planes.append(ab)
             cuts.append(cut)
             holes.append(hole)
-            meta = torch.tensor([float(ks[j]), float(ab.shape[1]), float(ab.shape[2]), cells[j]], dtype=maps[j].dtype, device=dev)
-            metas.append(meta.view(1, 4).expand(ab.shape[0], 4))
+            meta = torch.tensor([float(ks[j]), float(ab.shape[1]), float(ab.shape[2]), cells[j], self.enclosed_grow], dtype=maps[j].dtype, device=dev)
+            metas.append(meta.view(1, 5).expand(ab.shape[0], 5))
+            if self.enclosed_grow > 0.0 and len(self.quiet_cuts) > 0:
+                q, qcut = self._quiet_planes(maps[j])
+                planes.append(q)
+                cuts.append(qcut)
+                holes.append(torch.ones_like(qcut, dtype=torch.bool))
+                meta = torch.tensor([float(ks[j]), float(q.shape[1]), float(q.shape[2]), cells[j], self.enclosed_grow], dtype=maps[j].dtype, device=dev)
+                metas.append(meta.view(1, 5).expand(q.shape[0], 5))
         cut_all = torch.cat(cuts)
         hole_all = torch.cat(holes)
         meta_all = torch.cat(metas, dim=0)
@@ -818,11 +858,14 @@ class ProtoObjectProposer(nn.Module):
             hmax = max([p.shape[1] for p in planes])
             wmax = max([p.shape[2] for p in planes])
             # one unset column more: the row padding of the run search (no copy there)
-            big = torch.zeros(cut_all.shape[0], hmax, wmax + 1, dtype=torch.bool, device=dev)
+            big = torch.empty(cut_all.shape[0], hmax, wmax + 1, dtype=torch.bool, device=dev)
             off = 0
             for j in range(len(planes)):
                 n = planes[j].shape[0]
-                big[off : off + n, : planes[j].shape[1], : planes[j].shape[2]] = planes[j]
+                ph, pw = planes[j].shape[1], planes[j].shape[2]
+                big[off : off + n, :ph, :pw] = planes[j]
+                big[off : off + n, :ph, pw:] = False
+                big[off : off + n, ph:, :] = False
                 off += n
             plane, a1, b1, a2, b2, _ = component_boxes(big, False)
             box = torch.stack([a1, b1, a2, b2], dim=1)
@@ -836,7 +879,7 @@ class ProtoObjectProposer(nn.Module):
                 inner = inner & (box[:, 0] > 0.0) & (box[:, 2] < meta[:, 2])
             keep = ~hole | inner
             plane, box, meta, hole = plane[keep], box[keep], meta[keep], hole[keep]
-            d = hole.to(box.dtype) * self.enclosed_grow  # out to the outline's outer side
+            d = hole.to(box.dtype) * meta[:, 4]  # out to the outline's outer side
             box = box + torch.stack([-d, -d, d, d], dim=1)
         mi = torch.div(cut_all[plane], nt, rounding_mode="floor")
         boxes = box * meta[:, 3:4]
@@ -1048,11 +1091,12 @@ class ProtoObjectProposer(nn.Module):
         base = inside.clamp(0.0, 1.0).pow(self.inside_power) * contrast.pow(self.contrast_power) * tight.pow(self.tight_power)
         if self.hollow_power > 0.0:
             hp = torch.full_like(hollow, self.hollow_power)
-            if self.hollow_cells > 0.0:
-                # a box a few cells across has no quiet core to measure: the exponent ramps up with
-                # its shorter side on the tightness map, full from hollow_cells cells on
-                short = torch.minimum(tb[:, 2] - tb[:, 0], tb[:, 3] - tb[:, 1])
-                hp = hp * (short / self.hollow_cells).clamp(0.0, 1.0)
+            if self.hollow_size > 0.0:
+                # a small box has no quiet core to measure (the outline's activity, of a width set
+                # by the model's filters in input pixels, fills it): the exponent ramps up with its
+                # shorter side, full from hollow_size input pixels on
+                short = torch.minimum(boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1])
+                hp = hp * (short / self.hollow_size).clamp(0.0, 1.0)
             base = base * (self.hollow_floor + (1.0 - self.hollow_floor) * hollow).pow(hp)
         scores = self._vote(boxes, base, bidx, bsz, ww)
         return boxes, scores, bidx, source, level
@@ -1087,7 +1131,30 @@ class ProtoObjectProposer(nn.Module):
         return res
 
     def _nms(self, boxes: Tensor, scores: Tensor, bidx: Tensor, width: float) -> Tensor:
-        """Indices kept by per-image NMS, by decreasing score (overlap across the seam if wrap)."""
+        """Indices kept by per-image NMS, by decreasing score (overlap across the seam if wrap);
+        at least the first ``max_proposals`` of each image exact.
+
+        Greedy NMS decides each box from the boxes above it only, so NMS over each image's
+        ``nms_prefix`` best candidates keeps exactly the full run's first boxes; when an image
+        keeps fewer than ``max_proposals`` there while it has more candidates, every candidate
+        goes through NMS."""
+        n = scores.shape[0]
+        if self.nms_prefix > 0 and n > self.nms_prefix:
+            order = torch.argsort(scores, descending=True, stable=True)
+            order = order[torch.argsort(bidx[order], stable=True)]  # by image, then decreasing score
+            ib = bidx[order]
+            cnt = torch.bincount(ib)
+            first = torch.cumsum(cnt, dim=0) - cnt
+            rank = torch.arange(n, device=scores.device) - first[ib]
+            pre = order[rank < self.nms_prefix]
+            kept = pre[self._nms_all(boxes[pre], scores[pre], bidx[pre], width)]
+            nk = torch.bincount(bidx[kept], minlength=cnt.shape[0])
+            if bool(((nk >= self.max_proposals) | (cnt <= self.nms_prefix)).all()):
+                return kept
+        return self._nms_all(boxes, scores, bidx, width)
+
+    def _nms_all(self, boxes: Tensor, scores: Tensor, bidx: Tensor, width: float) -> Tensor:
+        """Indices kept by per-image NMS over all the given boxes."""
         if not self.wrap:
             return batched_nms(boxes, scores, bidx, self.iou_threshold)
         n = boxes.shape[0]
