@@ -288,6 +288,70 @@ def test_enclosed_regions_split_touching_outlines():
     assert float(best[3.0].min()) >= 0.75
 
 
+def quiet_outputs(h, w, rect, seed):
+    """A grouping pyramid of a sparse random *ground* (each level cell active with probability 0.3,
+    uniform in [0, 1]) with no activity inside the rectangle ``rect`` (x1, y1, x2, y2, input
+    pixels, at the exact coordinates c·f^k of each level): a low-contrast object with no outline
+    on a textured ground. The saliency map is level 8's."""
+    gen = torch.Generator().manual_seed(seed)
+    grouping = []
+    for k, (hk, wk) in enumerate(pyramid_sizes(h, w)):
+        s = F07**k
+        yy = torch.arange(hk, dtype=torch.float64).view(-1, 1) + 0.5
+        xx = torch.arange(wk, dtype=torch.float64).view(1, -1) + 0.5
+        u = torch.rand(hk, wk, generator=gen, dtype=torch.float64)
+        ground = torch.where(torch.rand(hk, wk, generator=gen, dtype=torch.float64) < 0.3, u, torch.zeros_like(u))
+        x1, y1, x2, y2 = (v * s for v in rect)
+        inside = (xx > x1) & (xx < x2) & (yy > y1) & (yy < y2)
+        grouping.append(torch.where(inside, torch.zeros_like(ground), ground).view(1, 1, hk, wk))
+    return grouping[7].clone(), grouping
+
+
+def test_quiet_regions_find_a_silent_object_on_a_busy_ground():
+    # the ground's own silent cells join the rectangle's inside at every low cut, so neither the
+    # cut components nor the enclosed regions give its box; the quiet regions (the box-filtered
+    # map below a fraction of its mean) do, grown back by enclosed_grow cells
+    h, w = 240, 320
+    rect = (100.0, 70.0, 190.0, 140.0)
+    truth = torch.tensor([rect], dtype=torch.float64)
+    for seed in range(3):
+        sal, grp = quiet_outputs(h, w, rect, seed)
+        best = {}
+        for q in ((), (0.3, 0.6)):
+            boxes = ProtoObjectProposer(quiet_cuts=q)._scored(sal, grp, [h, w])[0]
+            iou = box_iou(truth, boxes)[0]
+            best[q] = (float(iou.max()), boxes[int(iou.argmax())])
+        print(f"\n[quiet] seed {seed}: best IoU without {best[()][0]:.2f}, with {best[(0.3, 0.6)][0]:.2f}")
+        assert best[()][0] < 0.55
+        iou, box = best[(0.3, 0.6)]
+        assert iou >= 0.65
+        # centred on the rectangle within two finest-level cells (4 px), larger by at most 5 cells a side
+        centre = 0.5 * (box[:2] + box[2:])
+        torch.testing.assert_close(centre, torch.tensor([145.0, 105.0], dtype=box.dtype), atol=4.0, rtol=0)
+        assert bool((box[:2] <= truth[0, :2] + 2.0).all() and (box[2:] >= truth[0, 2:] - 2.0).all())
+        assert bool((box[:2] >= truth[0, :2] - 10.0).all() and (box[2:] <= truth[0, 2:] + 10.0).all())
+
+
+def test_strided_max_pool_equals_torch():
+    from avsm_torch.proposals.proposer import _max_pool
+
+    g = torch.Generator().manual_seed(3)
+    for shape, p in [((1, 4, 240, 320), 2), ((2, 3, 170, 227), 2), ((1, 2, 341, 453), 4), ((1, 1, 7, 5), 3), ((1, 1, 4, 4), 1)]:
+        x = torch.randn(shape, generator=g)
+        assert torch.equal(_max_pool(x, p), F.max_pool2d(x, p, p, ceil_mode=True))
+
+
+def test_nms_prefix_keeps_the_full_nms_result(scenes):
+    # greedy NMS decides each box from the boxes above it only: the prefix run gives the full run's
+    # boxes; a prefix too short for max_proposals falls back to all candidates
+    _, _, outs = scenes["cluttered"]
+    for k, prefix in ((100, 30), (20, 60)):  # the fallback; the prefix alone (20 of 60 kept)
+        ref = _props(outs, max_proposals=k, nms_prefix=0)
+        got = _props(outs, max_proposals=k, nms_prefix=prefix)
+        for a, b in zip(ref, got):
+            assert torch.equal(a["boxes"], b["boxes"]) and torch.equal(a["scores"], b["scores"])
+
+
 def test_max_area_drops_frame_sized_candidates():
     # a blob whose cuts cover about half of the frame: kept with max_area=1, dropped at 0.3,
     # while a small blob beside it keeps its box either way
@@ -453,6 +517,16 @@ def test_image_size_must_match_the_maps(scenes):
         ProtoObjectProposer(max_area=0.0)
     with pytest.raises(ValueError, match="enclosed_grow"):
         ProtoObjectProposer(enclosed_grow=-1.0)
+    with pytest.raises(ValueError, match="quiet_cuts"):
+        ProtoObjectProposer(quiet_cuts=(0.0,))
+    with pytest.raises(ValueError, match="quiet_smooth"):
+        ProtoObjectProposer(quiet_smooth=2)
+    with pytest.raises(ValueError, match="contrast_floor"):
+        ProtoObjectProposer(contrast_floor=1.0)
+    with pytest.raises(ValueError, match="hollow_size"):
+        ProtoObjectProposer(hollow_size=-1.0)
+    with pytest.raises(ValueError, match="nms_prefix"):
+        ProtoObjectProposer(nms_prefix=-1)
 
 
 def test_empty_maps_give_no_proposals(model):
