@@ -332,6 +332,20 @@ def test_quiet_regions_find_a_silent_object_on_a_busy_ground():
         assert bool((box[:2] >= truth[0, :2] - 10.0).all() and (box[2:] <= truth[0, 2:] + 10.0).all())
 
 
+def test_quiet_region_may_touch_one_side_of_the_frame():
+    # the rectangle cut by the right border: its quiet inside touches that side
+    h, w = 240, 320
+    rect = (250.0, 70.0, 320.0, 140.0)
+    truth = torch.tensor([rect], dtype=torch.float64)
+    sal, grp = quiet_outputs(h, w, rect, 0)
+    best = {}
+    for sides in (0, 1):
+        boxes = ProtoObjectProposer(quiet_sides=sides)._scored(sal, grp, [h, w])[0]
+        best[sides] = float(box_iou(truth, boxes)[0].max())
+    print(f"\n[quiet border] best IoU with quiet_sides 0: {best[0]:.2f}, 1: {best[1]:.2f}")
+    assert best[0] < 0.55 and best[1] >= 0.65
+
+
 def test_strided_max_pool_equals_torch():
     from avsm_torch.proposals.proposer import _max_pool
 
@@ -525,6 +539,8 @@ def test_image_size_must_match_the_maps(scenes):
         ProtoObjectProposer(contrast_floor=1.0)
     with pytest.raises(ValueError, match="hollow_size"):
         ProtoObjectProposer(hollow_size=-1.0)
+    with pytest.raises(ValueError, match="quiet_sides"):
+        ProtoObjectProposer(quiet_sides=5)
     with pytest.raises(ValueError, match="nms_prefix"):
         ProtoObjectProposer(nms_prefix=-1)
 

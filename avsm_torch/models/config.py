@@ -335,6 +335,7 @@ PROPOSAL_ARGS: Tuple[Arg, ...] = (
     Arg("proposals.hollow_size", "hollow_size", _real(0.0)),
     Arg("proposals.quiet_cuts", "quiet_cuts", _sequence(_real(0.0, lo_open=True), nonempty=False)),
     Arg("proposals.quiet_smooth", "quiet_smooth", _integer(1)),
+    Arg("proposals.quiet_sides", "quiet_sides", _integer(0)),
     Arg("proposals.nms_prefix", "nms_prefix", _integer(0)),
 )
 

@@ -496,6 +496,8 @@ class ProtoObjectProposer(nn.Module):
             than the ground around it, even where the ground's own quiet spots break the ring
             of the lowest cut.
         quiet_smooth: the box filter's width in cells (odd; 1: none).
+        quiet_sides: a quiet region may touch up to this many sides of the frame (an object the
+            border cuts); the enclosed regions touch none.
         nms_prefix: NMS first runs over each image's this many best candidates, and over all only
             where that keeps fewer than ``max_proposals`` (the same result, less time; 0: all at once).
         factor: pyramid factor f (half-octave 0.7071 by default; 0.5 full-octave).
@@ -555,6 +557,7 @@ class ProtoObjectProposer(nn.Module):
         hollow_size: float = 16.0,
         quiet_cuts: Sequence[float] = (0.3, 0.6),
         quiet_smooth: int = 3,
+        quiet_sides: int = 1,
         nms_prefix: int = 400,
         factor: float = HALF_OCTAVE,
         collapse_level: int = 8,
@@ -637,6 +640,9 @@ class ProtoObjectProposer(nn.Module):
         self.hollow_size = float(hollow_size)
         self.quiet_cuts: List[float] = qc
         self.quiet_smooth = int(quiet_smooth)
+        if not 0 <= int(quiet_sides) <= 4:
+            raise ValueError(f"quiet_sides: expected an integer in [0, 4], got {quiet_sides}")
+        self.quiet_sides = int(quiet_sides)
         if int(nms_prefix) < 0:
             raise ValueError(f"nms_prefix: expected an integer >= 0 (0: all candidates at once), got {nms_prefix}")
         self.nms_prefix = int(nms_prefix)
@@ -825,21 +831,21 @@ class ProtoObjectProposer(nn.Module):
         planes: List[Tensor] = []
         cuts: List[Tensor] = []
         holes: List[Tensor] = []
-        metas: List[Tensor] = []  # per plane: level index, h, w, cell, growth of an enclosed region (plane cells)
+        metas: List[Tensor] = []  # per plane: level index, h, w, cell, growth of an enclosed region (plane cells), quiet (1) or not
         for j in range(len(maps)):
             ab, cut, hole = self._cut_planes(maps[j])
             planes.append(ab)
             cuts.append(cut)
             holes.append(hole)
-            meta = torch.tensor([float(ks[j]), float(ab.shape[1]), float(ab.shape[2]), cells[j], self.enclosed_grow], dtype=maps[j].dtype, device=dev)
-            metas.append(meta.view(1, 5).expand(ab.shape[0], 5))
+            meta = torch.tensor([float(ks[j]), float(ab.shape[1]), float(ab.shape[2]), cells[j], self.enclosed_grow, 0.0], dtype=maps[j].dtype, device=dev)
+            metas.append(meta.view(1, 6).expand(ab.shape[0], 6))
             if self.enclosed_grow > 0.0 and len(self.quiet_cuts) > 0:
                 q, qcut = self._quiet_planes(maps[j])
                 planes.append(q)
                 cuts.append(qcut)
                 holes.append(torch.ones_like(qcut, dtype=torch.bool))
-                meta = torch.tensor([float(ks[j]), float(q.shape[1]), float(q.shape[2]), cells[j], self.enclosed_grow], dtype=maps[j].dtype, device=dev)
-                metas.append(meta.view(1, 5).expand(q.shape[0], 5))
+                meta = torch.tensor([float(ks[j]), float(q.shape[1]), float(q.shape[2]), cells[j], self.enclosed_grow, 1.0], dtype=maps[j].dtype, device=dev)
+                metas.append(meta.view(1, 6).expand(q.shape[0], 6))
         cut_all = torch.cat(cuts)
         hole_all = torch.cat(holes)
         meta_all = torch.cat(metas, dim=0)
@@ -877,6 +883,9 @@ class ProtoObjectProposer(nn.Module):
             inner = (box[:, 1] > 0.0) & (box[:, 3] < meta[:, 1])
             if not self.wrap:
                 inner = inner & (box[:, 0] > 0.0) & (box[:, 2] < meta[:, 2])
+            # a quiet region may touch one side of the frame (an object cut by the border)
+            sides = (box[:, 1] <= 0.0).long() + (box[:, 3] >= meta[:, 1]).long() + (box[:, 0] <= 0.0).long() + (box[:, 2] >= meta[:, 2]).long()
+            inner = inner | ((meta[:, 5] > 0) & (sides <= self.quiet_sides))
             keep = ~hole | inner
             plane, box, meta, hole = plane[keep], box[keep], meta[keep], hole[keep]
             d = hole.to(box.dtype) * meta[:, 4]  # out to the outline's outer side
