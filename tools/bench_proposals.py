@@ -2,11 +2,12 @@
 
     python tools/bench.py proposals                         # every setting, the reporting seeds
     python tools/bench_proposals.py --settings cluttered --scenes 30 --cache .bench_cache
+    python tools/bench_proposals.py --settings cluttered --scenes 80 --cache .bench_cache --tuning
 
 The scenes are :mod:`avsm_torch.synthetic.proposal_scenes` (settings plain, textured, cluttered at
 240x320, 480x640 and 512x1024, and a 256x512 equirectangular panorama with objects across the
 seam). Reporting seeds are 0, 1, ...; the proposer's defaults were tuned on seeds from
-``TUNING_SEED0`` = 10000 on, which this benchmark never reports.
+``TUNING_SEED0`` = 10000 on (``--tuning``), which this benchmark never reports by default.
 
 Per setting and method it prints recall@{1, 5, 10, 20, 50, 100} at IoU >= 0.5 (objects with a
 proposal among the first k), the average recall over IoU 0.5:0.95 (AR, first 100 proposals), the
@@ -128,10 +129,10 @@ def _outputs(model, setting, seeds, cache: Optional[Path]) -> Tuple[list, list, 
     return imgs, gts, outs, times
 
 
-def bench_setting(name: str, n_scenes: int, model, ss_factory, cache: Optional[Path]) -> None:
+def bench_setting(name: str, n_scenes: int, model, ss_factory, cache: Optional[Path], seed0: int = REPORT_SEED0) -> None:
     setting = SETTINGS[name]
     h, w = setting.size
-    seeds = range(REPORT_SEED0, REPORT_SEED0 + n_scenes)
+    seeds = range(seed0, seed0 + n_scenes)
     imgs, gts, outs, fwd = _outputs(model, setting, seeds, cache)
     width = float(w) if setting.wrap else None
     n_obj = sum(len(g) for g in gts)
@@ -205,7 +206,8 @@ def draw(path: str, setting_name: str = "cluttered", n: int = 6, top: int = 10, 
           f"with IoU >= 0.5 to some object; cyan: the others; rank 1 drawn thick)")
 
 
-def run(threads: int = 2, settings: Optional[List[str]] = None, scenes: Optional[int] = None, cache: Optional[str] = None) -> None:
+def run(threads: int = 2, settings: Optional[List[str]] = None, scenes: Optional[int] = None, cache: Optional[str] = None,
+        tuning: bool = False) -> None:
     torch.set_num_threads(threads)
     names = settings or list(SETTINGS)
     factory, why = selective_search()
@@ -221,7 +223,7 @@ def run(threads: int = 2, settings: Optional[List[str]] = None, scenes: Optional
         if name not in SETTINGS:
             raise ValueError(f"settings: unknown setting {name!r}; expected names from {sorted(SETTINGS)}")
         n = scenes if scenes is not None else DEFAULT_SCENES.get(name, DEFAULT_OTHER)
-        bench_setting(name, n, model, factory, cdir)
+        bench_setting(name, n, model, factory, cdir, TUNING_SEED0 if tuning else REPORT_SEED0)
 
 
 def main(argv=None) -> int:
@@ -230,13 +232,14 @@ def main(argv=None) -> int:
     ap.add_argument("--scenes", type=int, default=None, help="scenes per setting (default: 24 cluttered, 8 textured, 6 plain and panorama, 2 and 1 at the large sizes)")
     ap.add_argument("--cache", default=None, help="folder keeping the model outputs between runs")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--tuning", action="store_true", help=f"the tuning scenes (seeds from {TUNING_SEED0}) instead of the reporting ones: choose settings here, never on the reporting seeds")
     ap.add_argument("--draw", default=None, metavar="PNG", help="instead: draw the top-10 proposals on six cluttered scenes")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     if args.draw:
         draw(args.draw, cache=args.cache)
         return 0
-    run(args.threads, args.settings, args.scenes, args.cache)
+    run(args.threads, args.settings, args.scenes, args.cache, args.tuning)
     return 0
 
 
