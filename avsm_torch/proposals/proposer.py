@@ -17,8 +17,11 @@ ring for a uniform object), so the proposer cuts those levels into regions and r
    complement that touches no image border is the inside of an outline ring, one per object even
    where touching objects share an edge (their outlines join into one component) and for dim
    objects on a textured ground (a quiet hole in the ground's activity); its box grows by
-   ``enclosed_grow`` cells to take in the outline. Boxes narrower or lower than ``min_size`` are
-   dropped.
+   ``enclosed_grow`` cells to take in the outline. So does every *quiet* region (with
+   ``quiet_cuts``): the channel sum, box-filtered over ``quiet_smooth`` cells, below fractions of
+   its mean, components off the border: the quiet inside of a large low-contrast object whose
+   faint outline leaks into the ground's activity at every cut. Boxes narrower or lower than
+   ``min_size`` are dropped.
 2. **Evidence** of a box, the product of four factors in [0, 1], each with its exponent:
    *inside*, the mean of the region map F inside the box, where F is the across-scale sum of
    every level resampled onto the *region level* m (the level whose short side has about
@@ -32,7 +35,10 @@ ring for a uniform object), so the proposer cuts those levels into regions and r
    sides: an object's outline ends at its box, a fragment's continues past the side where it was
    cut; *hollowness* (with ``hollow_power``), 1 − (mean of that map in the box's core, the box
    less those inside strips) / (mean on the strips), lifted by ``hollow_floor``: a uniform
-   object is active along its outline only, a texture patch all over. Boxes that reach into the
+   object is active along its outline only, a texture patch all over; its exponent ramps up with
+   the box's shorter side to full at ``hollow_size`` input pixels (a small object's outline fills its
+   box). The contrast factor of an enclosed or quiet region is lifted by ``contrast_floor`` (a
+   quiet low-contrast object is darker than its surround on F). Boxes that reach into the
    padding beyond the image are measured on the map part inside.
 3. **Vote.** A box's score is Σ_j IoU_ij · evidence_j over the candidates j of its image that
    overlap it by more than ``vote_iou`` (itself included): the box that many cuts of many levels
@@ -110,7 +116,8 @@ def _run_roots(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor]:
         flat = pad.reshape(-1)
     n = b * h * wp
     # x[i] = padded cell i ^ cell i - 1 marks the transitions (the length a multiple of 8, the tail unset)
-    x = torch.zeros((n + 7) // 8 * 8, dtype=torch.bool, device=dev)
+    x = torch.empty((n + 7) // 8 * 8, dtype=torch.bool, device=dev)
+    x[n:] = False
     x[0] = flat[0]
     torch.bitwise_xor(flat[1:], flat[:-1], out=x[1:n])
     if torch.jit.is_scripting():
@@ -302,6 +309,24 @@ def basins(maps: Tensor, wrap: bool = False) -> Tensor:
     return ptr.view(b, h, w)
 
 
+def _max_pool(x: Tensor, p: int) -> Tensor:
+    """``F.max_pool2d(x, p, p, ceil_mode=True)`` of (B, C, h, w), as elementwise maxima of strided
+    slices (the last partial windows padded with -inf): the same values, a fraction of the time on
+    the CPU."""
+    b, c, h, w = x.shape[0], x.shape[1], x.shape[2], x.shape[3]
+    ho = (h + p - 1) // p
+    wo = (w + p - 1) // p
+    if ho * p != h or wo * p != w:
+        x = F.pad(x, [0, wo * p - w, 0, ho * p - h], value=-math.inf)
+    r = x[:, :, 0::p, :]
+    for i in range(1, p):
+        r = torch.maximum(r, x[:, :, i::p, :])
+    out = r[:, :, :, 0::p]
+    for i in range(1, p):
+        out = torch.maximum(out, r[:, :, :, i::p])
+    return out
+
+
 def _arc_start(occ: Tensor) -> Tensor:
     """First column after the largest circular run of unoccupied columns, per row of (K, w)."""
     k, w = occ.shape[0], occ.shape[1]
@@ -381,7 +406,8 @@ def _integral(x: Tensor) -> Tensor:
 
 
 def _integral_at(ii: Tensor, b: Tensor, x: Tensor, y: Tensor) -> Tensor:
-    """The integral image (B, h + 1, w + 1) at continuous corners (x, y), bilinear between its nodes."""
+    """The integral image (B, h + 1, w + 1) at continuous corners (x, y), bilinear between its nodes
+    (the four nodes of every corner gathered in one pass)."""
     h, w = ii.shape[1] - 1, ii.shape[2] - 1
     x0 = torch.floor(x).clamp(max=float(w - 1))
     y0 = torch.floor(y).clamp(max=float(h - 1))
@@ -389,10 +415,9 @@ def _integral_at(ii: Tensor, b: Tensor, x: Tensor, y: Tensor) -> Tensor:
     fy = y - y0
     flat = ii.reshape(-1)
     i = (b * (h + 1) + y0.long()) * (w + 1) + x0.long()  # flat index of the corner's node
-    a = flat[i]
-    c = flat[i + 1]
-    d = flat[i + (w + 1)]
-    e = flat[i + (w + 2)]
+    off = torch.tensor([0, 1, w + 1, w + 2], dtype=i.dtype, device=i.device)
+    v = flat[(i.view(-1, 1) + off.view(1, 4)).view(-1)].view(-1, 4)
+    a, c, d, e = v[:, 0], v[:, 1], v[:, 2], v[:, 3]
     return (a * (1 - fx) + c * fx) * (1 - fy) + (d * (1 - fx) + e * fx) * fy
 
 
@@ -403,7 +428,10 @@ def _box_sum(ii: Tensor, b: Tensor, x1: Tensor, y1: Tensor, x2: Tensor, y2: Tens
     x2 = x2.clamp(0.0, float(w))
     y1 = y1.clamp(0.0, float(h))
     y2 = y2.clamp(0.0, float(h))
-    return _integral_at(ii, b, x2, y2) - _integral_at(ii, b, x1, y2) - _integral_at(ii, b, x2, y1) + _integral_at(ii, b, x1, y1)
+    n = x1.shape[0]
+    # the four corners of every box in one lookup: (x2, y2), (x1, y2), (x2, y1), (x1, y1)
+    c = _integral_at(ii, b.repeat(4), torch.cat([x2, x1, x2, x1]), torch.cat([y2, y2, y1, y1])).view(4, n)
+    return c[0] - c[1] - c[2] + c[3]
 
 
 def _pair_iou(a: Tensor, b: Tensor) -> Tensor:
@@ -454,6 +482,24 @@ class ProtoObjectProposer(nn.Module):
             ^ hollow_power, hollowness = 1 − (mean of the finest level's channel sum in the box's
             core, the box less the tightness strips) / (mean on those strips), clamped to [0, 1]:
             a uniform object is active along its outline, a texture patch all over.
+        contrast_floor: the contrast factor of an enclosed or quiet region is (floor + (1 −
+            floor)·contrast)^contrast_power: a low-contrast object, whose quiet interior is darker
+            on the region map than its surround, keeps some evidence (0: such boxes score 0 and
+            are dropped).
+        hollow_size: the hollowness exponent ramps from 0 to ``hollow_power`` with the box's
+            shorter side, full from this many input pixels on (the outline's activity fills a
+            smaller box: no core to measure); 0: the full exponent for every box.
+        quiet_cuts: also the *quiet* regions of each level's channel sum: after a box filter of
+            ``quiet_smooth`` cells, the components below these fractions of the map's mean that
+            touch no border, boxes grown like the enclosed regions (needs ``enclosed_grow`` > 0;
+            empty: none). The inside of a low-contrast object on a textured ground is quieter
+            than the ground around it, even where the ground's own quiet spots break the ring
+            of the lowest cut.
+        quiet_smooth: the box filter's width in cells (odd; 1: none).
+        quiet_sides: a quiet region may touch up to this many sides of the frame (an object the
+            border cuts); the enclosed regions touch none.
+        nms_prefix: NMS first runs over each image's this many best candidates, and over all only
+            where that keeps fewer than ``max_proposals`` (the same result, less time; 0: all at once).
         factor: pyramid factor f (half-octave 0.7071 by default; 0.5 full-octave).
         collapse_level: pyramid level of the saliency map (8), to check the maps' sizes.
         wrap: equirectangular panorama (circular columns; see the module notes).
@@ -482,14 +528,14 @@ class ProtoObjectProposer(nn.Module):
 
     # list attributes: their TorchScript types, as objects (this module's annotations are
     # strings under ``from __future__ import annotations``)
-    __annotations__ = {"threshold_range": List[float]}
+    __annotations__ = {"threshold_range": List[float], "quiet_cuts": List[float]}
 
     def __init__(
         self,
         max_proposals: int = 100,
         iou_threshold: float = 0.45,
         min_size: float = 6.0,
-        levels: int = 4,
+        levels: int = 3,
         fine_cells: float = 85.0,
         n_thresholds: int = 4,
         threshold_range: Sequence[float] = (0.04, 0.5),
@@ -507,6 +553,12 @@ class ProtoObjectProposer(nn.Module):
         enclosed_channels: bool = True,
         hollow_power: float = 2.0,
         hollow_floor: float = 0.1,
+        contrast_floor: float = 0.1,
+        hollow_size: float = 16.0,
+        quiet_cuts: Sequence[float] = (0.3, 0.6),
+        quiet_smooth: int = 3,
+        quiet_sides: int = 1,
+        nms_prefix: int = 400,
         factor: float = HALF_OCTAVE,
         collapse_level: int = 8,
         wrap: bool = False,
@@ -550,6 +602,13 @@ class ProtoObjectProposer(nn.Module):
             raise ValueError(f"hollow_power: expected >= 0, got {hollow_power}")
         if not 0.0 <= float(hollow_floor) < 1.0:
             raise ValueError(f"hollow_floor: expected a value in [0, 1), got {hollow_floor}")
+        if not 0.0 <= float(contrast_floor) < 1.0:
+            raise ValueError(f"contrast_floor: expected a value in [0, 1), got {contrast_floor}")
+        qc = [float(v) for v in quiet_cuts]
+        if any(not v > 0.0 for v in qc):
+            raise ValueError(f"quiet_cuts: expected fractions of the map's mean > 0, got {list(quiet_cuts)}")
+        if int(quiet_smooth) < 1 or int(quiet_smooth) % 2 != 1:
+            raise ValueError(f"quiet_smooth: expected an odd number of cells >= 1, got {quiet_smooth}")
         if not 0.0 < float(factor) < 1.0:
             raise ValueError(f"factor: expected 0 < factor < 1, got {factor}")
         if int(collapse_level) < 1:
@@ -575,6 +634,18 @@ class ProtoObjectProposer(nn.Module):
         self.enclosed_channels = bool(enclosed_channels)
         self.hollow_power = float(hollow_power)
         self.hollow_floor = float(hollow_floor)
+        self.contrast_floor = float(contrast_floor)
+        if float(hollow_size) < 0.0:
+            raise ValueError(f"hollow_size: expected >= 0 input pixels, got {hollow_size}")
+        self.hollow_size = float(hollow_size)
+        self.quiet_cuts: List[float] = qc
+        self.quiet_smooth = int(quiet_smooth)
+        if not 0 <= int(quiet_sides) <= 4:
+            raise ValueError(f"quiet_sides: expected an integer in [0, 4], got {quiet_sides}")
+        self.quiet_sides = int(quiet_sides)
+        if int(nms_prefix) < 0:
+            raise ValueError(f"nms_prefix: expected an integer >= 0 (0: all candidates at once), got {nms_prefix}")
+        self.nms_prefix = int(nms_prefix)
         self.factor = float(factor)
         self.collapse_level = int(collapse_level)
         self.wrap = bool(wrap)
@@ -679,7 +750,7 @@ class ProtoObjectProposer(nn.Module):
             maps = torch.cat([maps, g], dim=1)
         p = self._pooling(g.shape[2], g.shape[3])
         if p > 1:
-            maps = F.max_pool2d(maps, p, p, ceil_mode=True)
+            maps = _max_pool(maps, p)
         mx = maps.amax(dim=(2, 3), keepdim=True)
         return maps / torch.where(mx > 0, mx, torch.ones_like(mx))
 
@@ -712,7 +783,35 @@ class ProtoObjectProposer(nn.Module):
             hole = torch.cat([hole, torch.ones_like(sel, dtype=torch.bool)])
         return above, cut, hole
 
-    def _candidates(self, maps: List[Tensor], ks: List[int], cells: List[float]) -> Tuple[Tensor, Tensor, Tensor, Tensor]:
+    def _quiet_planes(self, maps: Tensor) -> Tuple[Tensor, Tensor]:
+        """The quiet regions of one level's (B, M, h, w) candidate maps: the channel sum,
+        box-filtered over ``quiet_smooth`` cells, below the fractions ``quiet_cuts`` of its
+        mean. The interior of a
+        low-contrast object is quieter than a textured ground even where the ground's own quiet
+        spots break the ring of the lowest cut.
+
+        Returns:
+            (planes (B·Q, h', w') bool, cut (B·Q,) int64 (the channel sum's first cut of each
+            image, see :meth:`_cut_planes`)).
+        """
+        b, nm = maps.shape[0], maps.shape[1]
+        nt = self.n_thresholds
+        nq = len(self.quiet_cuts)
+        s0 = maps[:, 0:1]
+        r = self.quiet_smooth // 2
+        if r > 0:
+            if self.wrap:
+                sm = F.avg_pool2d(F.pad(s0, [r, r, 0, 0], mode="circular"), self.quiet_smooth, 1, (r, 0), count_include_pad=False)
+            else:
+                sm = F.avg_pool2d(s0, self.quiet_smooth, 1, r, count_include_pad=False)
+        else:
+            sm = s0
+        qa = torch.tensor(self.quiet_cuts, dtype=maps.dtype, device=maps.device).view(1, nq, 1, 1)
+        quiet = (sm < qa * s0.mean(dim=(2, 3), keepdim=True)).reshape(b * nq, sm.shape[2], sm.shape[3])
+        qcut = torch.arange(b, device=maps.device).repeat_interleave(nq) * (nm * nt)
+        return quiet, qcut
+
+    def _candidates(self, maps: List[Tensor], ks: List[int], cells: List[float]) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
         """Boxes of the connected components of the candidate maps of some levels at every cut level.
 
         Args:
@@ -722,7 +821,7 @@ class ProtoObjectProposer(nn.Module):
 
         Returns:
             (image index (N,), map index (N,), level (N,), boxes (N, 4) xyxy in input pixels,
-            unclipped). Without wrap the planes of all levels are labelled in one pass, each level's
+            unclipped, hole (N,) bool: an enclosed or quiet region). Without wrap the planes of all levels are labelled in one pass, each level's
             planes zero-padded to the largest level (padding joins nothing); with wrap level by level
             (each level's columns are circular at its own width).
         """
@@ -732,14 +831,21 @@ class ProtoObjectProposer(nn.Module):
         planes: List[Tensor] = []
         cuts: List[Tensor] = []
         holes: List[Tensor] = []
-        metas: List[Tensor] = []  # per plane: level index, h, w, cell
+        metas: List[Tensor] = []  # per plane: level index, h, w, cell, growth of an enclosed region (plane cells), quiet (1) or not
         for j in range(len(maps)):
             ab, cut, hole = self._cut_planes(maps[j])
             planes.append(ab)
             cuts.append(cut)
             holes.append(hole)
-            meta = torch.tensor([float(ks[j]), float(ab.shape[1]), float(ab.shape[2]), cells[j]], dtype=maps[j].dtype, device=dev)
-            metas.append(meta.view(1, 4).expand(ab.shape[0], 4))
+            meta = torch.tensor([float(ks[j]), float(ab.shape[1]), float(ab.shape[2]), cells[j], self.enclosed_grow, 0.0], dtype=maps[j].dtype, device=dev)
+            metas.append(meta.view(1, 6).expand(ab.shape[0], 6))
+            if self.enclosed_grow > 0.0 and len(self.quiet_cuts) > 0:
+                q, qcut = self._quiet_planes(maps[j])
+                planes.append(q)
+                cuts.append(qcut)
+                holes.append(torch.ones_like(qcut, dtype=torch.bool))
+                meta = torch.tensor([float(ks[j]), float(q.shape[1]), float(q.shape[2]), cells[j], self.enclosed_grow, 1.0], dtype=maps[j].dtype, device=dev)
+                metas.append(meta.view(1, 6).expand(q.shape[0], 6))
         cut_all = torch.cat(cuts)
         hole_all = torch.cat(holes)
         meta_all = torch.cat(metas, dim=0)
@@ -758,29 +864,35 @@ class ProtoObjectProposer(nn.Module):
             hmax = max([p.shape[1] for p in planes])
             wmax = max([p.shape[2] for p in planes])
             # one unset column more: the row padding of the run search (no copy there)
-            big = torch.zeros(cut_all.shape[0], hmax, wmax + 1, dtype=torch.bool, device=dev)
+            big = torch.empty(cut_all.shape[0], hmax, wmax + 1, dtype=torch.bool, device=dev)
             off = 0
             for j in range(len(planes)):
                 n = planes[j].shape[0]
-                big[off : off + n, : planes[j].shape[1], : planes[j].shape[2]] = planes[j]
+                ph, pw = planes[j].shape[1], planes[j].shape[2]
+                big[off : off + n, :ph, :pw] = planes[j]
+                big[off : off + n, :ph, pw:] = False
+                big[off : off + n, ph:, :] = False
                 off += n
             plane, a1, b1, a2, b2, _ = component_boxes(big, False)
             box = torch.stack([a1, b1, a2, b2], dim=1)
         box = box.to(meta_all.dtype)
         meta = meta_all[plane]
         hole = hole_all[plane]
-        if self.enclosed_grow > 0.0 and self.enclosed_cuts > 0:
-            # an enclosed region touches no border row (and, without wrap, no border column) of its level
+        if self.enclosed_grow > 0.0 and (self.enclosed_cuts > 0 or len(self.quiet_cuts) > 0):
+            # an enclosed (or quiet) region touches no border row (and, without wrap, no border column) of its level
             inner = (box[:, 1] > 0.0) & (box[:, 3] < meta[:, 1])
             if not self.wrap:
                 inner = inner & (box[:, 0] > 0.0) & (box[:, 2] < meta[:, 2])
+            # a quiet region may touch one side of the frame (an object cut by the border)
+            sides = (box[:, 1] <= 0.0).long() + (box[:, 3] >= meta[:, 1]).long() + (box[:, 0] <= 0.0).long() + (box[:, 2] >= meta[:, 2]).long()
+            inner = inner | ((meta[:, 5] > 0) & (sides <= self.quiet_sides))
             keep = ~hole | inner
             plane, box, meta, hole = plane[keep], box[keep], meta[keep], hole[keep]
-            d = hole.to(box.dtype) * self.enclosed_grow  # out to the outline's outer side
+            d = hole.to(box.dtype) * meta[:, 4]  # out to the outline's outer side
             box = box + torch.stack([-d, -d, d, d], dim=1)
         mi = torch.div(cut_all[plane], nt, rounding_mode="floor")
         boxes = box * meta[:, 3:4]
-        return torch.div(mi, nm, rounding_mode="floor"), torch.remainder(mi, nm), meta[:, 0].long(), boxes
+        return torch.div(mi, nm, rounding_mode="floor"), torch.remainder(mi, nm), meta[:, 0].long(), boxes, hole
 
     def _box_integral(self, fmap: Tensor, x1: Tensor, x2: Tensor, w_in: float, h_in: float) -> Tuple[Tensor, Tensor, Tensor, float]:
         """Integral image of (B, h, w) ``fmap`` cut to the image, with the boxes' x extents and the
@@ -897,9 +1009,8 @@ class ProtoObjectProposer(nn.Module):
         return out
 
     # ------------------------------------------------------------------- main
-    @torch.jit.export
-    def propose(self, saliency: Tensor, grouping: List[Tensor], image_size: List[int]) -> List[Dict[str, Tensor]]:
-        """Proposals from the maps themselves (the scriptable core; see the class notes)."""
+    def _scored(self, saliency: Tensor, grouping: List[Tensor], image_size: List[int]) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """Every candidate before NMS: (boxes (N, 4), scores (N,), image index, source, level)."""
         self._check(saliency, grouping, image_size)
         hh, ww = float(image_size[0]), float(image_size[1])
         bsz = saliency.shape[0]
@@ -910,6 +1021,7 @@ class ProtoObjectProposer(nn.Module):
         sources: List[Tensor] = []
         lvls: List[Tensor] = []
         cands: List[Tensor] = []
+        holes: List[Tensor] = []
         if len(grouping) > 0:
             if self.wrap:
                 grouping = [g[..., : self._seam_columns(ww, k, g.shape[-1])] for k, g in enumerate(grouping)]
@@ -927,8 +1039,9 @@ class ProtoObjectProposer(nn.Module):
                 lmaps.append(self._level_maps(g))
                 ks.append(k)
                 cells.append(float(self._pooling(g.shape[2], g.shape[3])) * self.factor ** (-k))  # input pixels per cell
-            bi, so, lv, bx = self._candidates(lmaps, ks, cells)
+            bi, so, lv, bx, ho = self._candidates(lmaps, ks, cells)
             bidxs.append(bi)
+            holes.append(ho)
             sources.append(so)
             lvls.append(lv)
             cands.append(bx)
@@ -941,8 +1054,9 @@ class ProtoObjectProposer(nn.Module):
             if self.wrap:
                 sal = sal[..., : self._seam_columns(ww, m, sal.shape[-1])]
             sal = sal - sal.amin(dim=(2, 3), keepdim=True)
-            bi, so, lv, bx = self._candidates([self._level_maps(sal)], [m], [float(self._pooling(sal.shape[2], sal.shape[3])) * self.factor ** (-m)])
+            bi, so, lv, bx, ho = self._candidates([self._level_maps(sal)], [m], [float(self._pooling(sal.shape[2], sal.shape[3])) * self.factor ** (-m)])
             bidxs.append(bi)
+            holes.append(ho)
             sources.append(so)
             lvls.append(lv)
             cands.append(bx)
@@ -956,6 +1070,7 @@ class ProtoObjectProposer(nn.Module):
         bidx = torch.cat(bidxs)
         source = torch.cat(sources)
         level = torch.cat(lvls)
+        hole = torch.cat(holes)
         boxes = torch.cat(cands).reshape(-1, 4)
         # clip: rows always; columns to [0, W] or, for panoramas, x1 into [0, W) and width <= W
         y1 = boxes[:, 1].clamp(0.0, hh)
@@ -970,7 +1085,7 @@ class ProtoObjectProposer(nn.Module):
         boxes = torch.stack([x1, y1, x2, y2], dim=1)
         ok = ((x2 - x1) >= max(self.min_size, 1e-6)) & ((y2 - y1) >= max(self.min_size, 1e-6))
         ok = ok & ((x2 - x1) * (y2 - y1) <= self.max_area * hh * ww)
-        boxes, bidx, source, level = boxes[ok], bidx[ok], source[ok], level[ok]
+        boxes, bidx, source, level, hole = boxes[ok], bidx[ok], source[ok], level[ok], hole[ok]
         # evidence: centre-surround contrast on the region map, tightness on the finest level
         pix = self.factor ** (-m)  # input pixels per region-level cell
         hm, wm = total.shape[1], total.shape[2]
@@ -979,10 +1094,28 @@ class ProtoObjectProposer(nn.Module):
         tb = boxes / tight_cell
         th, tw = tight_map.shape[1], tight_map.shape[2]
         tight, hollow = self._tightness(tight_map, bidx, tb[:, 0], tb[:, 1], tb[:, 2], tb[:, 3], min(float(tw), ww / tight_cell), min(float(th), hh / tight_cell))
+        # an enclosed or quiet region is quiet inside: its contrast on F may be inverted
+        cf = hole.to(contrast.dtype) * self.contrast_floor
+        contrast = cf + (1.0 - cf) * contrast
         base = inside.clamp(0.0, 1.0).pow(self.inside_power) * contrast.pow(self.contrast_power) * tight.pow(self.tight_power)
         if self.hollow_power > 0.0:
-            base = base * (self.hollow_floor + (1.0 - self.hollow_floor) * hollow).pow(self.hollow_power)
+            hp = torch.full_like(hollow, self.hollow_power)
+            if self.hollow_size > 0.0:
+                # a small box has no quiet core to measure (the outline's activity, of a width set
+                # by the model's filters in input pixels, fills it): the exponent ramps up with its
+                # shorter side, full from hollow_size input pixels on
+                short = torch.minimum(boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1])
+                hp = hp * (short / self.hollow_size).clamp(0.0, 1.0)
+            base = base * (self.hollow_floor + (1.0 - self.hollow_floor) * hollow).pow(hp)
         scores = self._vote(boxes, base, bidx, bsz, ww)
+        return boxes, scores, bidx, source, level
+
+    @torch.jit.export
+    def propose(self, saliency: Tensor, grouping: List[Tensor], image_size: List[int]) -> List[Dict[str, Tensor]]:
+        """Proposals from the maps themselves (the scriptable core; see the class notes)."""
+        hh, ww = float(image_size[0]), float(image_size[1])
+        bsz = saliency.shape[0]
+        boxes, scores, bidx, source, level = self._scored(saliency, grouping, image_size)
         keep_ok = scores > 0
         boxes, scores, bidx, source, level = boxes[keep_ok], scores[keep_ok], bidx[keep_ok], source[keep_ok], level[keep_ok]
         scale = 0.5 * torch.sqrt((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]))
@@ -1007,7 +1140,30 @@ class ProtoObjectProposer(nn.Module):
         return res
 
     def _nms(self, boxes: Tensor, scores: Tensor, bidx: Tensor, width: float) -> Tensor:
-        """Indices kept by per-image NMS, by decreasing score (overlap across the seam if wrap)."""
+        """Indices kept by per-image NMS, by decreasing score (overlap across the seam if wrap);
+        at least the first ``max_proposals`` of each image exact.
+
+        Greedy NMS decides each box from the boxes above it only, so NMS over each image's
+        ``nms_prefix`` best candidates keeps exactly the full run's first boxes; when an image
+        keeps fewer than ``max_proposals`` there while it has more candidates, every candidate
+        goes through NMS."""
+        n = scores.shape[0]
+        if self.nms_prefix > 0 and n > self.nms_prefix:
+            order = torch.argsort(scores, descending=True, stable=True)
+            order = order[torch.argsort(bidx[order], stable=True)]  # by image, then decreasing score
+            ib = bidx[order]
+            cnt = torch.bincount(ib)
+            first = torch.cumsum(cnt, dim=0) - cnt
+            rank = torch.arange(n, device=scores.device) - first[ib]
+            pre = order[rank < self.nms_prefix]
+            kept = pre[self._nms_all(boxes[pre], scores[pre], bidx[pre], width)]
+            nk = torch.bincount(bidx[kept], minlength=cnt.shape[0])
+            if bool(((nk >= self.max_proposals) | (cnt <= self.nms_prefix)).all()):
+                return kept
+        return self._nms_all(boxes, scores, bidx, width)
+
+    def _nms_all(self, boxes: Tensor, scores: Tensor, bidx: Tensor, width: float) -> Tensor:
+        """Indices kept by per-image NMS over all the given boxes."""
         if not self.wrap:
             return batched_nms(boxes, scores, bidx, self.iou_threshold)
         n = boxes.shape[0]
