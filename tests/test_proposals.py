@@ -444,6 +444,27 @@ def test_component_boxes_match_opencv():
 
 
 
+@pytest.mark.parametrize("wrap", [False, True])
+def test_native_component_boxes_equal_the_torch_passes(monkeypatch, wrap):
+    """The numba union-find gives the torch version's components, in its order, with its boxes,
+    on masks of every density, shape and plane count (and across the seam)."""
+    from avsm_torch.proposals import native, proposer
+
+    if not native.available():
+        pytest.skip("numba is not installed (or AVSM_NATIVE=0)")
+    g = torch.Generator().manual_seed(12)
+    cases = [torch.rand(int(torch.randint(1, 4, (1,), generator=g)), int(torch.randint(1, 25, (1,), generator=g)),
+                        int(torch.randint(1, 33, (1,), generator=g)), generator=g) < float(torch.rand(1, generator=g))
+             for _ in range(60)]
+    cases += [torch.ones(2, 3, 5, dtype=torch.bool), torch.zeros(1, 4, 4, dtype=torch.bool)]
+    got = [native.component_boxes(m, wrap) for m in cases]
+    monkeypatch.setattr(native, "available", lambda: False)
+    for m, a in zip(cases, got):
+        b = proposer.component_boxes(m, wrap)
+        for x, y in zip(a, b):
+            assert x.dtype == y.dtype and torch.equal(x, y)
+
+
 def test_components_of_full_rows_and_single_rows():
     # a run that fills a whole circular row still joins the rows above and below it
     m = torch.ones(1, 5, 2, dtype=torch.bool)

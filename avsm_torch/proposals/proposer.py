@@ -73,6 +73,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torchvision.ops import batched_nms
 
+from . import native as _native
 from ..ops.kernels import DEFAULT_R0
 from ..proto.pyramid import HALF_OCTAVE, pyramid_sizes
 
@@ -213,6 +214,11 @@ def connected_components(mask: Tensor, wrap: bool = False) -> Tensor:
     return lab.index_put((cells,), big[root[run]] + 1).view(b, h, w)
 
 
+@torch.jit.unused
+def _native_boxes(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
+    return _native.component_boxes(mask, wrap)
+
+
 def component_boxes(mask: Tensor, wrap: bool = False) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
     """Bounding boxes of the 8-connected components of a (B, h, w) boolean mask.
 
@@ -225,6 +231,9 @@ def component_boxes(mask: Tensor, wrap: bool = False) -> Tuple[Tensor, Tensor, T
         (plane (K,) int64, x1, y1, x2, y2 (K,) in cells (a cell i spans [i, i + 1)), area (K,)
         cells) per component, by increasing plane.
     """
+    if not torch.jit.is_scripting():  # the native kernel: the same components and boxes
+        if mask.device.type == "cpu" and _native.available():
+            return _native_boxes(mask, wrap)
     b, h, w = mask.shape[0], mask.shape[1], mask.shape[2]
     dev = mask.device
     starts, ends, root = _run_roots(mask, wrap)

@@ -1,0 +1,51 @@
+"""The proposer's connected components as a native (numba) kernel.
+
+:func:`~avsm_torch.proposals.proposer.component_boxes` finds the 8-connected components of every
+candidate cut with vectorised torch passes (row runs, binary search for the touching runs,
+hooking and pointer jumping): about half of the proposer's time on the CPU, in a few hundred small
+operator calls. :func:`component_boxes` does the same in one sequential pass over the runs with a
+union-find (rows scanned and planes joined in parallel), giving the same components in the same
+order and the same integer boxes. It runs in
+eager CPU calls where numba is available (:func:`avsm_torch.proto.native.available`; not with
+``AVSM_NATIVE=0``); TorchScript and other devices use the torch version.
+"""
+from __future__ import annotations
+
+from typing import Any, Dict, Tuple
+
+import torch
+from torch import Tensor
+
+from ..proto import native as _core_native
+
+__all__ = ["available", "component_boxes"]
+
+_KERNEL: Dict[str, Any] = {}
+
+
+def available() -> bool:
+    """True where the native kernels are enabled (numba installed, ``AVSM_NATIVE`` not ``0``)."""
+    return _core_native.available()
+
+
+def component_boxes(mask: Tensor, wrap: bool = False) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
+    """:func:`~avsm_torch.proposals.proposer.component_boxes` of a CPU mask (B, h, w): (plane (K,)
+    int64, x1, y1, x2, y2, area (K,) float32 in cells), by increasing first run."""
+    if not _KERNEL:
+        from . import _native_components
+
+        _KERNEL["boxes"] = _native_components.component_boxes
+    m = mask.to(torch.bool).contiguous().view(torch.uint8)
+    kernels = _core_native._build()
+    with _core_native._LOCK:  # numba's thread pool takes one caller at a time
+        _core_native._threads(kernels)
+        plane, x1, y1, x2, y2, area = _KERNEL["boxes"](m.numpy(), bool(wrap))
+    f = torch.float32
+    return (
+        torch.from_numpy(plane),
+        torch.from_numpy(x1).to(f),
+        torch.from_numpy(y1).to(f),
+        torch.from_numpy(x2).to(f),
+        torch.from_numpy(y2).to(f),
+        torch.from_numpy(area).to(f),
+    )
