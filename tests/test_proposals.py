@@ -699,3 +699,24 @@ def test_adapter_blank_image_and_bad_input(model):
         stage(il, {})
     with pytest.raises(TypeError, match="model"):
         AVSMProposalStage("russell2014")
+
+
+def test_native_integral_lookup_equals_the_torch_arithmetic(monkeypatch):
+    """Box sums read the integral image at continuous corners: the numba loop gives the torch
+    version's bits in float32 and float64, corners on the last node and the first included."""
+    from avsm_torch.proposals import native, proposer
+
+    if not native.available():
+        pytest.skip("numba is not installed (or AVSM_NATIVE=0)")
+    g = torch.Generator().manual_seed(13)
+    for dt in (torch.float32, torch.float64):
+        ii = proposer._integral(torch.rand(3, 30, 41, generator=g, dtype=dt))
+        b = torch.randint(0, 3, (4000,), generator=g)
+        x = torch.rand(4000, generator=g, dtype=dt) * 41
+        y = torch.rand(4000, generator=g, dtype=dt) * 30
+        x[:40], y[:40], x[40:80], y[40:80] = 41.0, 30.0, 0.0, 0.0
+        got = native.integral_at(ii, b, x, y)
+        monkeypatch.setattr(native, "available", lambda: False)
+        want = proposer._integral_at(ii, b, x, y)
+        monkeypatch.undo()
+        assert got.dtype == dt and torch.equal(got, want)

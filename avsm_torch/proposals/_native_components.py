@@ -2,7 +2,7 @@
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["component_boxes"]
+__all__ = ["component_boxes", "integral_at"]
 
 
 @njit(cache=True, nogil=True, boundscheck=False)
@@ -179,3 +179,28 @@ def component_boxes(mask, wrap):  # pragma: no cover - compiled
                 y2[c] = ry[i] + 1
             area[c] += rxe[i] - rxs[i] + 1
     return plane, x1, y1, x2, y2, area
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def integral_at(ii, b, x, y, xlim, ylim, one, out):  # pragma: no cover - compiled
+    """The integral images ii (B, h + 1, w + 1) at continuous corners (x, y) of image b, bilinear
+    between their nodes: the torch version's arithmetic, operation for operation. Serial: a few
+    tens of thousands of corners take microseconds, less than waking a thread pool."""
+    for t in range(x.shape[0]):
+        x0 = np.floor(x[t])
+        if x0 > xlim:
+            x0 = xlim
+        y0 = np.floor(y[t])
+        if y0 > ylim:
+            y0 = ylim
+        fx = x[t] - x0
+        fy = y[t] - y0
+        bb = b[t]
+        xi = int(x0)
+        yi = int(y0)
+        a = ii[bb, yi, xi]
+        c = ii[bb, yi, xi + 1]
+        d = ii[bb, yi + 1, xi]
+        e = ii[bb, yi + 1, xi + 1]
+        gx = one - fx
+        out[t] = (a * gx + c * fx) * (one - fy) + (d * gx + e * fx) * fy

@@ -13,12 +13,13 @@ from __future__ import annotations
 
 from typing import Any, Dict, Tuple
 
+import numpy as np
 import torch
 from torch import Tensor
 
 from ..proto import native as _core_native
 
-__all__ = ["available", "component_boxes"]
+__all__ = ["available", "component_boxes", "integral_at"]
 
 _KERNEL: Dict[str, Any] = {}
 
@@ -28,13 +29,39 @@ def available() -> bool:
     return _core_native.available()
 
 
-def component_boxes(mask: Tensor, wrap: bool = False) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
-    """:func:`~avsm_torch.proposals.proposer.component_boxes` of a CPU mask (B, h, w): (plane (K,)
-    int64, x1, y1, x2, y2, area (K,) float32 in cells), by increasing first run."""
+def _load() -> None:
     if not _KERNEL:
         from . import _native_components
 
         _KERNEL["boxes"] = _native_components.component_boxes
+        _KERNEL["integral_at"] = _native_components.integral_at
+
+
+def integral_at(ii: Tensor, b: Tensor, x: Tensor, y: Tensor) -> Tensor:
+    """:func:`~avsm_torch.proposals.proposer._integral_at` on the CPU (the same bits): integral
+    images ii (B, h + 1, w + 1) at continuous corners x, y (N,) of images b (N,) int64, (N,)."""
+    _load()
+    real = np.float64 if ii.dtype == torch.float64 else np.float32
+    h, w = ii.shape[1] - 1, ii.shape[2] - 1
+    out = torch.empty(x.shape[0], dtype=ii.dtype)
+    # a serial kernel: no thread pool, no lock
+    _KERNEL["integral_at"](
+        ii.contiguous().numpy(),
+        b.contiguous().numpy(),
+        x.to(ii.dtype).contiguous().numpy(),
+        y.to(ii.dtype).contiguous().numpy(),
+        real(w - 1),
+        real(h - 1),
+        real(1.0),
+        out.numpy(),
+    )
+    return out
+
+
+def component_boxes(mask: Tensor, wrap: bool = False) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
+    """:func:`~avsm_torch.proposals.proposer.component_boxes` of a CPU mask (B, h, w): (plane (K,)
+    int64, x1, y1, x2, y2, area (K,) float32 in cells), by increasing first run."""
+    _load()
     m = mask.to(torch.bool).contiguous().view(torch.uint8)
     kernels = _core_native._build()
     with _core_native._LOCK:  # numba's thread pool takes one caller at a time

@@ -215,6 +215,11 @@ def connected_components(mask: Tensor, wrap: bool = False) -> Tensor:
 
 
 @torch.jit.unused
+def _native_integral_at(ii: Tensor, b: Tensor, x: Tensor, y: Tensor) -> Tensor:
+    return _native.integral_at(ii, b, x, y)
+
+
+@torch.jit.unused
 def _native_boxes(mask: Tensor, wrap: bool) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor, Tensor]:
     return _native.component_boxes(mask, wrap)
 
@@ -417,6 +422,9 @@ def _integral(x: Tensor) -> Tensor:
 def _integral_at(ii: Tensor, b: Tensor, x: Tensor, y: Tensor) -> Tensor:
     """The integral image (B, h + 1, w + 1) at continuous corners (x, y), bilinear between its nodes
     (the four nodes of every corner gathered in one pass)."""
+    if not torch.jit.is_scripting():  # the native kernel: the same arithmetic, the same bits
+        if ii.device.type == "cpu" and _native.available() and x.dtype == ii.dtype and ii.dtype in (torch.float32, torch.float64):
+            return _native_integral_at(ii, b, x, y)
     h, w = ii.shape[1] - 1, ii.shape[2] - 1
     x0 = torch.floor(x).clamp(max=float(w - 1))
     y0 = torch.floor(y).clamp(max=float(h - 1))
