@@ -273,3 +273,27 @@ def test_python_dash_m(tmp_path):
                        timeout=300, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split()[0] in avsm_torch.list_models() and "russell2014" in r.stdout
+
+
+def test_an_interruption_wrapped_by_a_c_extension_keeps_its_exit_code(monkeypatch, tmp_path, capsys):
+    """A signal handler's exception raised inside a C extension's callback into Python comes back
+    as a SystemError caused by it (numba loading a kernel): still 143 / 130, with the message."""
+    import avsm_torch.cli as cli
+    from avsm_torch.pipeline.errors import Terminated
+
+    def wrapped(exc):
+        def run(args):
+            try:
+                raise exc
+            except BaseException as inner:
+                raise SystemError("returned a result with an exception set") from inner
+        return run
+
+    for exc, code, text in [(Terminated("terminated"), 143, "terminated (SIGTERM)"), (KeyboardInterrupt(), 130, "interrupted")]:
+        parser = cli.build_parser()
+        args = parser.parse_args(["models"])
+        monkeypatch.setattr(args, "func", wrapped(exc), raising=False)
+        monkeypatch.setattr(cli, "build_parser", lambda a=args: type("P", (), {"parse_args": lambda self, argv: a, "print_usage": lambda self, f: None})())
+        assert cli.main(["models"]) == code
+        assert text in capsys.readouterr().err
+        monkeypatch.undo()

@@ -44,6 +44,18 @@ def _error(prog: str, message: str) -> None:
     print(f"{prog}: error: {message}", file=sys.stderr, flush=True)
 
 
+def _interruption(e: BaseException) -> Optional[BaseException]:
+    """The KeyboardInterrupt (or Terminated) in the cause/context chain of ``e``, if any."""
+    seen = 0
+    cur: Optional[BaseException] = e
+    while cur is not None and seen < 32:
+        if isinstance(cur, KeyboardInterrupt):
+            return cur
+        cur = cur.__cause__ if cur.__cause__ is not None else cur.__context__
+        seen += 1
+    return None
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``avsm``.
 
@@ -84,6 +96,18 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except KeyboardInterrupt:
         _error(prog, "interrupted; the output folder holds what it held before")
         return 130
+    except SystemError as e:
+        # a signal handler's exception raised inside a C extension's callback into Python (numba
+        # loading a kernel from its cache) comes back wrapped: the interruption is its cause
+        cause = _interruption(e)
+        if isinstance(cause, Terminated):
+            _error(prog, "terminated (SIGTERM); the output folder holds what it held before")
+            return 143
+        if cause is not None:
+            _error(prog, "interrupted; the output folder holds what it held before")
+            return 130
+        _error(prog, f"{type(e).__name__}: {e}")
+        return 1
     except (OSError, ValueError, TypeError, RuntimeError) as e:
         _error(prog, f"{type(e).__name__}: {e}")
         return 1

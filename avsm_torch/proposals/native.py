@@ -19,7 +19,7 @@ from torch import Tensor
 
 from ..proto import native as _core_native
 
-__all__ = ["available", "component_boxes", "integral_at"]
+__all__ = ["available", "warm_up", "component_boxes", "integral_at"]
 
 _KERNEL: Dict[str, Any] = {}
 
@@ -35,6 +35,14 @@ def _load() -> None:
 
         _KERNEL["boxes"] = _native_components.component_boxes
         _KERNEL["integral_at"] = _native_components.integral_at
+
+
+def warm_up() -> None:
+    """Load (or compile) the kernels now, on tiny inputs, so that a run's first frame neither pays
+    for it nor takes a signal inside numba's loading of them."""
+    component_boxes(torch.ones(1, 2, 2, dtype=torch.bool), False)
+    ii = torch.zeros(1, 3, 3)
+    integral_at(ii, torch.zeros(1, dtype=torch.int64), torch.zeros(1), torch.zeros(1))
 
 
 def integral_at(ii: Tensor, b: Tensor, x: Tensor, y: Tensor) -> Tensor:

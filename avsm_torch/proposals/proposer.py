@@ -667,6 +667,8 @@ class ProtoObjectProposer(nn.Module):
         self.collapse_level = int(collapse_level)
         self.wrap = bool(wrap)
         self.r0 = float(r0)
+        if _native.available():
+            _native.warm_up()  # numba's cache load here, not inside the first frame
 
     @classmethod
     def for_model(cls, model: nn.Module, **options: Any) -> "ProtoObjectProposer":
