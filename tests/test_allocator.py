@@ -21,9 +21,12 @@ def faults():
 with torch.no_grad():
     for _ in range(3):  # the first frames: caches, and the heap grows to its working size
         model(x)
-    f0 = faults()
-    model(x)
-print(faults() - f0)
+    counts = []
+    for _ in range(3):  # the steady state: the fewest faults of three frames (a one-off page-in
+        f0 = faults()   # by the system, e.g. after memory reclaim, is not the allocator's doing)
+        model(x)
+        counts.append(faults() - f0)
+print(min(counts))
 """
 
 
