@@ -27,6 +27,18 @@ def _union(parent, a, b):  # pragma: no cover - compiled
         parent[ra] = rb
 
 
+@njit(cache=True, nogil=True, boundscheck=False)
+def _offsets(counts):  # pragma: no cover - compiled
+    """Exclusive prefix sums of counts (n,), with the total appended: (n + 1,)."""
+    out = np.empty(counts.shape[0] + 1, np.int64)
+    total = 0
+    for i in range(counts.shape[0]):
+        out[i] = total
+        total += counts[i]
+    out[counts.shape[0]] = total
+    return out
+
+
 @njit(parallel=True, cache=True, nogil=True, boundscheck=False)
 def component_boxes(mask, wrap):  # pragma: no cover - compiled
     """Boxes of the 8-connected components of mask (B, h, w) uint8, by increasing first run.
@@ -48,13 +60,8 @@ def component_boxes(mask, wrap):  # pragma: no cover - compiled
                 cnt += 1
             prev = v
         row_cnt[r] = cnt
-    row_first = np.empty(rows + 1, np.int64)
-    n = 0
-    for r in range(rows):
-        row_first[r] = n
-        n += row_cnt[r]
-    row_first[rows] = n
-    rb = np.empty(n, np.int64)
+    row_first = _offsets(row_cnt)
+    n = row_first[rows]
     ry = np.empty(n, np.int64)
     rxs = np.empty(n, np.int64)
     rxe = np.empty(n, np.int64)
@@ -68,7 +75,6 @@ def component_boxes(mask, wrap):  # pragma: no cover - compiled
                 x0 = x
                 while x < w and mask[b, y, x] != 0:
                     x += 1
-                rb[k] = b
                 ry[k] = y
                 rxs[k] = x0
                 rxe[k] = x - 1
@@ -116,12 +122,8 @@ def component_boxes(mask, wrap):  # pragma: no cover - compiled
             if _find(parent, i) == i:
                 cnt += 1
         plane_cnt[b] = cnt
-    plane_first = np.empty(b_n + 1, np.int64)
-    count = 0
-    for b in range(b_n):
-        plane_first[b] = count
-        count += plane_cnt[b]
-    plane_first[b_n] = count
+    plane_first = _offsets(plane_cnt)
+    count = plane_first[b_n]
     comp = np.empty(n, np.int64)
     for b in prange(b_n):
         c = plane_first[b]

@@ -199,12 +199,13 @@ class BorderOwnership(nn.Module):
     def _bag_index_split(self, sizes: List[List[int]], k: int, device: torch.device) -> Tensor:
         """:meth:`_bag_index` for a table without the first level (``split_first``): the rows
         shifted by H_0·W_0, and for k = 0 without the first column (the level itself)."""
-        key = "split" + str(k) + ":" + ",".join([str(hw[0]) + "x" + str(hw[1]) for hw in sizes]) + str(device)
+        tail = str(k) + ":" + ",".join([str(hw[0]) + "x" + str(hw[1]) for hw in sizes]) + str(device)
+        key = "split" + tail
         if key not in self._cache:
             full = self._bag_index(sizes, k, device)
             shift = sizes[0][0] * sizes[0][1]
             idx = full[:, 1:] - shift if k == 0 else full - shift
-            del self._cache["bag" + str(k) + ":" + ",".join([str(hw[0]) + "x" + str(hw[1]) for hw in sizes]) + str(device)]
+            del self._cache["bag" + tail]  # only the shifted index is used from here on
             self._cache[key] = idx.contiguous()
         return self._cache[key]
 
