@@ -285,3 +285,35 @@ def test_tiled_model_equals_whole_plane_transforms(native_on):
     assert peak > 0 and torch.allclose(got.saliency, want.saliency, rtol=0, atol=1e-13 * peak)
     for a, b in zip(got.grouping, want.grouping):
         assert torch.allclose(a, b, rtol=0, atol=1e-12 * float(b.abs().max()) + 1e-300)
+
+
+def test_fft_sizes_are_the_smallest_fast_lengths():
+    from avsm_torch.ops.spectral import fft_size, smooth_size
+
+    def odd_part_7_smooth(m):
+        for p in (2, 3, 5, 7):
+            while m % p == 0:
+                m //= p
+        return m == 1
+
+    for n in range(1, 3000):
+        m = fft_size(n)
+        step = 8 if m >= 64 else 2
+        assert m >= n and odd_part_7_smooth(m) and m % step == 0, (n, m)
+        # nothing smaller qualifies
+        assert not any(odd_part_7_smooth(k) and k % (8 if k >= 64 else 2) == 0 for k in range(max(n, 1), m)), (n, m)
+        assert fft_size(n, double=True) == smooth_size(n)  # float64 keeps its 2·3·5-smooth lengths
+    assert [fft_size(n) for n in (498, 658, 486, 646, 132)] == [504, 672, 504, 648, 144]
+
+
+def test_float32_spectral_bank_on_fast_lengths_equals_conv2d():
+    # 658 columns + 19-tap kernels: the fast length is 672, where the 2·3·5-smooth one was 675 (odd)
+    from avsm_torch.ops.spectral_bank import SpectralBank
+
+    g = torch.Generator().manual_seed(3)
+    k = torch.randn(1, 3, 19, 19, generator=g, dtype=torch.float64)
+    x = torch.rand(2, 1, 40, 658, generator=g, dtype=torch.float64)
+    ref = F.conv2d(x, k.transpose(0, 1))
+    got = SpectralBank(k)(x.float(), "valid")[:, 0]
+    assert got.shape == ref.shape
+    assert float((got.double() - ref).abs().max()) <= 2e-6 * float(ref.abs().max())

@@ -8,7 +8,7 @@ correlation and the normalizations N / N1 / R.
 """
 from .normalization import CSNorm, IttiNorm, Rescale, cs_gain, cs_normalize, itti_normalize, lin_rescale
 from .resize import MatlabResize, resize_scaled, resize_to
-from .spectral import SpectralCorrelator, smooth_size
+from .spectral import SpectralCorrelator, fft_size, smooth_size
 
 __all__ = [
     "CSNorm",
@@ -23,4 +23,5 @@ __all__ = [
     "resize_to",
     "SpectralCorrelator",
     "smooth_size",
+    "fft_size",
 ]

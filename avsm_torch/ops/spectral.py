@@ -5,7 +5,8 @@ mode with zero padding (``same``): one forward transform per input plane, the pr
 the frequency domain, one inverse transform per output. The 'same' form needs no padded copy of
 the input: the kernel spectrum is that of the kernel centred circularly on the origin, and a
 transform length of n + kh//2 keeps the wrap-around inside the zeros.
-Transform sizes are rounded up to 2·3·5-smooth lengths, where pocketfft/MKL are fastest.
+Transform sizes are rounded up to fast lengths (:func:`fft_size`): 7-smooth and, from 64 up, a
+multiple of 8; MKL's real transforms of odd length cost about three times as much per point.
 Correlation (no flip) is the product with the conjugate kernel spectrum.
 """
 from __future__ import annotations
@@ -18,7 +19,7 @@ from torch import Tensor, nn
 
 from ..precision import register_fixed
 
-__all__ = ["smooth_size", "irfft2", "kernel_spectra", "tile_spans", "SpectralCorrelator", "SPECTRUM_CACHE_BYTES", "keep_spectrum", "TILE", "TILE_MIN_POINTS"]
+__all__ = ["smooth_size", "fft_size", "irfft2", "kernel_spectra", "tile_spans", "SpectralCorrelator", "SPECTRUM_CACHE_BYTES", "keep_spectrum", "TILE", "TILE_MIN_POINTS"]
 
 #: Bound on the kernel spectra one module keeps between calls (bytes). The spectra of a level
 #: are as large as its planes times the number of kernels (540 MB for the level bank at the
@@ -115,6 +116,38 @@ def tile_spans(n: int, tile: int, k: int) -> List[List[int]]:
     return spans
 
 
+def fft_size(n: int, double: bool = False) -> int:
+    """Smallest transform length m >= n that MKL's (and pocketfft's) transforms take fast: only
+    prime factors 2, 3, 5 and 7, and a multiple of 8 from 64 up (a multiple of 2 below).
+    ``double``: the planes are float64, which keep the 2·3·5-smooth lengths
+    (:func:`smooth_size`) their reference figures were measured with: another length changes
+    the last bits, and on frames with exact ties between orientations (synth_small's blocky
+    texture) that decides a winner-take-all differently from the reference (6e-6 of the peak).
+
+    Real transforms of odd length cost about 3x as much per point as even ones, and lengths with
+    a small power of two 1.2-1.5x (measured in float32 on 2 threads: 675 → 2.4 ns per point forward
+    and back, 672 → 0.8; 486 → 1.15, 504 → 0.83). Over the levels of 240×320 to 480×640 frames
+    this rule gives planes 30 % cheaper to transform than the smallest 2·3·5-smooth lengths,
+    within 3 % of the best length pair found by timing every candidate. The length is a fixed
+    function of n, so a frame size always takes the same arithmetic.
+    """
+    if double:
+        return smooth_size(n)
+    m = max(int(n), 1)
+    step = 8 if m >= 64 else 2
+    found = False
+    while not found:
+        r = m
+        for p in [2, 3, 5, 7]:
+            while r % p == 0:
+                r = r // p
+        if r == 1 and m % step == 0:
+            found = True
+        else:
+            m += 1
+    return m
+
+
 def smooth_size(n: int) -> int:
     """Smallest m >= n whose only prime factors are 2, 3 and 5."""
     m = max(int(n), 1)
@@ -171,9 +204,9 @@ class SpectralCorrelator(nn.Module):
         return keep_spectrum(self._cache, key, spec)
 
     @torch.jit.export
-    def same_size(self, h: int, w: int) -> Tuple[int, int]:
-        """Transform size (fh, fw) of :meth:`same` for (h, w) planes."""
-        return smooth_size(h + self.kh // 2), smooth_size(w + self.kw // 2)
+    def same_size(self, h: int, w: int, double: bool = False) -> Tuple[int, int]:
+        """Transform size (fh, fw) of :meth:`same` for (h, w) planes (``double``: float64)."""
+        return fft_size(h + self.kh // 2, double), fft_size(w + self.kw // 2, double)
 
     @torch.jit.export
     def same_embedded(self, x: Tensor, h: int, w: int) -> Tensor:
@@ -185,7 +218,7 @@ class SpectralCorrelator(nn.Module):
     def same(self, x: Tensor) -> Tensor:
         """Σ_c X_c ⋆ K_c of unpadded planes (N, C, H, W) zero-padded by (kh//2, kw//2): (N, H, W)."""
         h, w = x.shape[-2], x.shape[-1]
-        fh, fw = self.same_size(h, w)
+        fh, fw = self.same_size(h, w, x.dtype == torch.float64)
         return self._same_from_spectrum(torch.fft.rfft2(x, s=[fh, fw]), fh, fw, h, w, x)
 
     def _same_from_spectrum(self, spec: Tensor, fh: int, fw: int, h: int, w: int, x: Tensor) -> Tensor:
@@ -195,8 +228,8 @@ class SpectralCorrelator(nn.Module):
 
     def _valid(self, x: Tensor) -> Tensor:
         hp, wp = x.shape[-2], x.shape[-1]
-        fh = smooth_size(hp)
-        fw = smooth_size(wp)
+        fh = fft_size(hp, x.dtype == torch.float64)
+        fw = fft_size(wp, x.dtype == torch.float64)
         spec = torch.fft.rfft2(x, s=[fh, fw])
         acc = (spec * self._spectrum(fh, fw, x)).sum(dim=1)
         y = irfft2(acc, fh, fw)

@@ -25,7 +25,7 @@ from torch import Tensor, nn
 
 from ..precision import register_fixed
 from . import spectral
-from .spectral import irfft2, kernel_spectra, keep_spectrum, smooth_size, tile_spans
+from .spectral import irfft2, kernel_spectra, keep_spectrum, fft_size, tile_spans
 
 __all__ = ["SpectralBank", "SPECTRAL_BUFFER_BYTES"]
 
@@ -115,12 +115,13 @@ class SpectralBank(nn.Module):
         """The correlations of whole planes (one transform each)."""
         n, h, w = x.shape[0], x.shape[2], x.shape[3]
         if mode == "same":
-            fh, fw = smooth_size(h + self.kh // 2), smooth_size(w + self.kw // 2)
+            double = x.dtype == torch.float64
+            fh, fw = fft_size(h + self.kh // 2, double), fft_size(w + self.kw // 2, double)
             ho, wo = h, w
         elif mode == "valid":
             if h < self.kh or w < self.kw:
                 raise ValueError(f"x: 'valid' mode needs planes of at least {self.kh}x{self.kw}, got {h}x{w}")
-            fh, fw = smooth_size(h), smooth_size(w)
+            fh, fw = fft_size(h, x.dtype == torch.float64), fft_size(w, x.dtype == torch.float64)
             ho, wo = h - self.kh + 1, w - self.kw + 1
         else:
             raise ValueError("mode: expected 'same' or 'valid', got '" + mode + "'")

@@ -122,7 +122,7 @@ class Grouping(nn.Module):
         n = self.n_orient
         # Interior planes: δ on the winner's G⁺ plane where δ > 0, −δ on its G⁻ plane where δ < 0,
         # written straight into the zero-padded transform buffer (no padded copy).
-        fh, fw, off = self._buffer(h, w)
+        fh, fw, off = self._buffer(h, w, dw.dtype == torch.float64)
         src = torch.cat([torch.relu(dw), torch.relu(-dw)], 2).reshape(b * s, 2, h, w)
         where = torch.cat([idx, idx + n], 2).reshape(b * s, 2, h, w)
         # in chunks of sub-channels whose transforms stay small: batched FFTs of many large
@@ -142,13 +142,13 @@ class Grouping(nn.Module):
         del src, where, parts
         return self._with_border(g, idx, dw, bpw, bmw, c)
 
-    def _buffer(self, h: int, w: int) -> Tuple[int, int, int]:
+    def _buffer(self, h: int, w: int, double: bool = False) -> Tuple[int, int, int]:
         """(fh, fw, offset) of the interior planes' zero-padded buffer: the circular 'same'
         transform size with the planes at the origin, or, on levels large enough to be
         correlated tile by tile, the planes zero-padded by R on every side (valid mode)."""
         if h * w >= self.spectral.tile_min_points:
             return h + 2 * self.pad, w + 2 * self.pad, self.pad
-        fh, fw = self.spectral.same_size(h, w)
+        fh, fw = self.spectral.same_size(h, w, double)
         return fh, fw, 0
 
     def _interior(self, buf: Tensor, h: int, w: int, off: int) -> Tensor:
@@ -232,7 +232,7 @@ class Grouping(nn.Module):
         if not self._use_fft(dw, h, w):
             p = self.pad
             return self._terms(idx, dw, bpw, bmw, c, [p, p, p, p]).reshape(b, s, h, w)
-        fh, fw, off = self._buffer(h, w)
+        fh, fw, off = self._buffer(h, w, dw.dtype == torch.float64)
         step = self._chunk(b * s, fh, fw, dw)
         flat_idx = idx.reshape(1, b * s, 1, h, w)
         flat_dw = dw.reshape(1, b * s, 1, h, w)
