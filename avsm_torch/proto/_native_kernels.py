@@ -24,7 +24,7 @@ def bo_wta(table, first, bag, start, w, edge, source, alpha, one, zero, n, idx_o
         best = np.empty(w, table.dtype)
         bpw = np.empty(w, table.dtype)
         bmw = np.empty(w, table.dtype)
-        won = np.empty(w, np.int64)
+        won = np.empty(w, np.int32)
         p0 = y * w
         # cross-scale sum: the bag of table rows of every pixel of the row, in level order
         if use_first:
@@ -59,32 +59,52 @@ def bo_wta(table, first, bag, start, w, edge, source, alpha, one, zero, n, idx_o
                 for o in range(n):
                     sa = acc_t[base + o]
                     sb = acc_t[base + n + o]
-                    ed = edge[b, m, o]
-                    for x in range(w):
-                        t1 = sa[x] + sb[x]
-                        t2 = sb[x] - sa[x]
-                        if alpha != one:
-                            t1 = t1 * alpha
-                            t2 = t2 * alpha
-                        e = ed[p0 + x]
-                        p1 = (t1 + one) * e
-                        p2 = (t2 + one) * e
-                        m2 = (-t2 + one) * e
-                        m1 = (-t1 + one) * e
-                        # relu as torch's: NaN passes through
-                        p1 = zero if p1 <= zero else p1
-                        p2 = zero if p2 <= zero else p2
-                        m2 = zero if m2 <= zero else m2
-                        m1 = zero if m1 <= zero else m1
-                        bp = p1 + p2
-                        bm = m2 + m1
-                        mag = abs(bp - bm)
-                        if o == 0:
-                            best[x] = mag
+                    ed = edge[b, m, o, p0 : p0 + w]
+                    # the first orientation and the others in separate loops, with no branch
+                    # on the orientation inside them: they vectorise (12.6 against 16.6 ms on
+                    # the first level of 480x640)
+                    if o == 0:
+                        for x in range(w):
+                            t1 = sa[x] + sb[x]
+                            t2 = sb[x] - sa[x]
+                            if alpha != one:
+                                t1 = t1 * alpha
+                                t2 = t2 * alpha
+                            e = ed[x]
+                            p1 = (t1 + one) * e
+                            p2 = (t2 + one) * e
+                            m2 = (-t2 + one) * e
+                            m1 = (-t1 + one) * e
+                            # relu as torch's: NaN passes through
+                            p1 = zero if p1 <= zero else p1
+                            p2 = zero if p2 <= zero else p2
+                            m2 = zero if m2 <= zero else m2
+                            m1 = zero if m1 <= zero else m1
+                            bp = p1 + p2
+                            bm = m2 + m1
+                            best[x] = abs(bp - bm)
                             bpw[x] = bp
                             bmw[x] = bm
                             won[x] = 0
-                        else:
+                    else:
+                        for x in range(w):
+                            t1 = sa[x] + sb[x]
+                            t2 = sb[x] - sa[x]
+                            if alpha != one:
+                                t1 = t1 * alpha
+                                t2 = t2 * alpha
+                            e = ed[x]
+                            p1 = (t1 + one) * e
+                            p2 = (t2 + one) * e
+                            m2 = (-t2 + one) * e
+                            m1 = (-t1 + one) * e
+                            p1 = zero if p1 <= zero else p1
+                            p2 = zero if p2 <= zero else p2
+                            m2 = zero if m2 <= zero else m2
+                            m1 = zero if m1 <= zero else m1
+                            bp = p1 + p2
+                            bm = m2 + m1
+                            mag = abs(bp - bm)
                             # strict '>': ties keep the lowest orientation; the running
                             # maximum propagates NaN as torch.maximum does
                             gt = mag > best[x]
