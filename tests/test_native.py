@@ -204,3 +204,35 @@ def test_native_kernels_propagate_nan_and_inf_as_the_torch_operators_do():
         m.core.native = flag
         with pytest.raises(ValueError, match="came out NaN or inf"), torch.no_grad():
             m(x)
+
+
+@pytest.mark.parametrize("w_b", [1.0, 0.5])
+def test_native_band_inputs_equal_the_torch_ones(w_b):
+    """The padded inputs of the grouping terms on the border bands (and on a whole small level)
+    equal :meth:`~avsm_torch.proto.grouping.Grouping._band_input`, NaN and inf included."""
+    from avsm_torch.proto.grouping import Grouping
+
+    grp = Grouping(w_b=w_b)
+    g = torch.Generator().manual_seed(5)
+    idx = torch.randint(0, 4, (1, 3, 1, 24, 31), generator=g)
+    for dtype in (torch.float32, torch.float64):
+        bp = torch.rand(1, 3, 1, 24, 31, generator=g, dtype=dtype)
+        bm = torch.rand(1, 3, 1, 24, 31, generator=g, dtype=dtype)
+        bm[..., 3:6, 4:9] = bp[..., 3:6, 4:9]  # δ = 0: neither plane
+        bp[0, 1, 0, 0, 2] = float("nan")
+        bm[0, 2, 0, 23, 30] = float("inf")
+        dw = bp - bm
+        c = torch.rand(3, 8, 1, 1, generator=g, dtype=dtype) * w_b
+        c[1, 5] = 0.0
+        for pad in ([6, 6, 6, 0], [6, 6, 0, 6], [6, 0, 6, 6], [0, 6, 6, 6], [6, 6, 6, 6], [2, 1, 0, 3]):
+            got = native.band_input(idx, dw, bp, bm, c, pad, w_b)
+            want = grp._band_input(idx, dw, bp, bm, c, pad)
+            assert got.shape == want.shape
+            assert torch.equal(torch.nan_to_num(got, nan=7.0), torch.nan_to_num(want, nan=7.0)), (dtype, pad)
+            assert torch.equal(got.isnan(), want.isnan())
+        # a strided block (a band of the level), as the core passes it
+        blk = [t[..., :12, :] for t in (idx, dw, bp, bm)]
+        assert torch.equal(
+            torch.nan_to_num(native.band_input(*blk, c, [6, 6, 6, 0], w_b), nan=7.0),
+            torch.nan_to_num(grp._band_input(*blk, c, [6, 6, 6, 0]), nan=7.0),
+        )

@@ -224,3 +224,54 @@ def rescale_maxima(x, absolute, m, tenth, one, zero, nan_v, y_out, z_out, counts
                 else:
                     z_out[i, r - 1, c - 1] = zero
         counts[i] = cnt
+
+
+@njit(parallel=True, cache=True, nogil=True, boundscheck=False)
+def band_input(idx, dw, bpw, bmw, c, n, ra, rb, ca, cb, pt, pl, w_b, scaled, one, zero, out):  # pragma: no cover - compiled
+    """The padded input pad_rep(E) − (pad_0(I) + c·border) of the grouping terms on the block
+    rows [ra, rb) × columns [ca, cb) of a level (idx, dw, bpw, bmw: (N, h, w)), padded by pt rows
+    above and pl columns left (and whatever ``out`` (N, 2n, ho, wo) leaves below and right): the
+    torch expression of :meth:`~avsm_torch.proto.grouping.Grouping._terms`, operation for operation
+    (masks as 0/1 products, so NaN and inf reach every plane as they do there)."""
+    items = out.shape[0]
+    ho = out.shape[2]
+    wo = out.shape[3]
+    for t in prange(items * ho):
+        i = t // ho
+        y = t - i * ho
+        sy = y - pt + ra
+        in_y = sy >= ra and sy < rb
+        cy = min(max(sy, ra), rb - 1)
+        for x in range(wo):
+            sx = x - pl + ca
+            inside = in_y and sx >= ca and sx < cb
+            cx = min(max(sx, ca), cb - 1)
+            o_e = idx[i, cy, cx]
+            d_e = dw[i, cy, cx]
+            gt_e = one if d_e > zero else zero
+            lt_e = one if d_e < zero else zero
+            bp_e = bpw[i, cy, cx]
+            bm_e = bmw[i, cy, cx]
+            if inside:
+                o_i = idx[i, sy, sx]
+                d_i = dw[i, sy, sx]
+                gt_i = one if d_i > zero else zero
+                lt_i = one if d_i < zero else zero
+                bp_i = bpw[i, sy, sx]
+                bm_i = bmw[i, sy, sx]
+            border = zero if inside else one
+            for k in range(n):
+                won_e = one if o_e == k else zero
+                exc_p = bp_e * (won_e * gt_e)
+                exc_m = bm_e * (won_e * lt_e)
+                inh_p = zero
+                inh_m = zero
+                if inside:
+                    won_i = one if o_i == k else zero
+                    inh_p = bm_i * (won_i * gt_i)
+                    inh_m = bp_i * (won_i * lt_i)
+                    if scaled:
+                        inh_p = inh_p * w_b
+                        inh_m = inh_m * w_b
+                out[i, k, y, x] = exc_p - (inh_p + c[i, k] * border)
+                out[i, n + k, y, x] = exc_m - (inh_m + c[i, n + k] * border)

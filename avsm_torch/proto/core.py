@@ -260,7 +260,7 @@ class ProtoObjectCore(nn.Module):
                 side.table, bag, start, w_k, edge, source, side.lead[:2], self.bo.n_orient, self.bo.alpha, first
             )
         with torch.autograd.profiler.record_function("avsm.grouping"):
-            return self.grouping.group_fused(idx, dw, bpw, bmw, c, native.grouping_planes)
+            return self.grouping.group_fused(idx, dw, bpw, bmw, c, native.grouping_planes, native.band_input)
 
     @torch.jit.unused
     def _level_fused(self, table: Tensor, sizes: List[List[int]], lead_: List[int], k: int, edge: Tensor, source: Tensor) -> Tensor:

@@ -14,7 +14,7 @@ padding enters, is computed exactly per term, with its own rectification.
 from __future__ import annotations
 
 import math
-from typing import Callable, List, Sequence, Tuple
+from typing import Callable, List, Optional, Sequence, Tuple
 
 import torch
 import torch.nn.functional as F
@@ -104,6 +104,10 @@ class Grouping(nn.Module):
         B⁺, B⁻; the excitatory and inhibitory planes are the winner's B± where δ > 0 (G⁺ terms)
         or δ < 0 (G⁻ terms), else 0.
         """
+        return self._exact(self._band_input(idx, dw, bpw, bmw, c, pad))
+
+    def _band_input(self, idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor, c: Tensor, pad: List[int]) -> Tensor:
+        """The padded input pad_rep(E) − (pad_0(I) + c·border) of :meth:`_terms`, (B·S, 2n, h', w')."""
         b, s, h, w = dw.shape[0], dw.shape[1], dw.shape[3], dw.shape[4]
         n = self.n_orient
         won = (idx == torch.arange(n, dtype=idx.dtype, device=idx.device).view(1, 1, n, 1, 1)).to(dw.dtype)
@@ -115,7 +119,7 @@ class Grouping(nn.Module):
         if self.w_b != 1.0:
             inh = inh * self.w_b
         border = F.pad(torch.zeros(1, 1, h, w, dtype=dw.dtype, device=dw.device), pad, value=1.0)
-        return self._exact(F.pad(exc, pad, mode="replicate") - (F.pad(inh, pad) + c * border))
+        return F.pad(exc, pad, mode="replicate") - (F.pad(inh, pad) + c * border)
 
     def _fast(self, idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor, c: Tensor) -> Tensor:
         b, s, h, w = dw.shape[0], dw.shape[1], dw.shape[3], dw.shape[4]
@@ -172,6 +176,28 @@ class Grouping(nn.Module):
         bottom = self._terms(idx[..., h - q :, :], dw[..., h - q :, :], bpw[..., h - q :, :], bmw[..., h - q :, :], c, [p, p, 0, p])
         left = self._terms(idx[..., :q], dw[..., :q], bpw[..., :q], bmw[..., :q], c, [p, 0, p, p])
         right = self._terms(idx[..., w - q :], dw[..., w - q :], bpw[..., w - q :], bmw[..., w - q :], c, [0, p, p, p])
+        return self._put_border(g, top, bottom, left, right)
+
+    @torch.jit.unused
+    def _with_border_by(self, g: Tensor, idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor, c: Tensor, band_fn: Callable) -> Tensor:
+        """:meth:`_with_border` with the bands' padded inputs built by ``band_fn``
+        (:func:`~avsm_torch.proto.native.band_input`: the same bits as :meth:`_band_input`, in
+        one pass instead of a dozen small ones per band)."""
+        h, w = dw.shape[3], dw.shape[4]
+        p = self.pad
+        q = 2 * p
+        top = self._exact(band_fn(idx[..., :q, :], dw[..., :q, :], bpw[..., :q, :], bmw[..., :q, :], c, [p, p, p, 0], self.w_b))
+        bottom = self._exact(
+            band_fn(idx[..., h - q :, :], dw[..., h - q :, :], bpw[..., h - q :, :], bmw[..., h - q :, :], c, [p, p, 0, p], self.w_b)
+        )
+        left = self._exact(band_fn(idx[..., :q], dw[..., :q], bpw[..., :q], bmw[..., :q], c, [p, 0, p, p], self.w_b))
+        right = self._exact(band_fn(idx[..., w - q :], dw[..., w - q :], bpw[..., w - q :], bmw[..., w - q :], c, [0, p, p, p], self.w_b))
+        return self._put_border(g, top, bottom, left, right)
+
+    def _put_border(self, g: Tensor, top: Tensor, bottom: Tensor, left: Tensor, right: Tensor) -> Tensor:
+        """``g`` (B·S, h, w) with its bands of width R replaced by ``top`` .. ``right``."""
+        h, w = g.shape[1], g.shape[2]
+        p = self.pad
         if g.requires_grad:
             g = g.clone()  # relu's backward needs its own output intact
         g[:, :p, :] = top
@@ -221,7 +247,9 @@ class Grouping(nn.Module):
         return g.reshape(b, s, h, w)
 
     @torch.jit.unused
-    def group_fused(self, idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor, c: Tensor, planes_fn: Callable) -> Tensor:
+    def group_fused(
+        self, idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor, c: Tensor, planes_fn: Callable, band_fn: Optional[Callable] = None
+    ) -> Tensor:
         """:meth:`group` with the padding values ``c`` (B·S, 2n) given and the interior planes
         built by ``planes_fn`` (:func:`~avsm_torch.proto.pixelwise.grouping_planes`, compiled, or
         :func:`~avsm_torch.proto.native.grouping_planes`):
@@ -231,6 +259,8 @@ class Grouping(nn.Module):
         c = (self.w_b * c).reshape(b * s, 2 * n, 1, 1)
         if not self._use_fft(dw, h, w):
             p = self.pad
+            if band_fn is not None:
+                return self._exact(band_fn(idx, dw, bpw, bmw, c, [p, p, p, p], self.w_b)).reshape(b, s, h, w)
             return self._terms(idx, dw, bpw, bmw, c, [p, p, p, p]).reshape(b, s, h, w)
         fh, fw, off = self._buffer(h, w, dw.dtype == torch.float64)
         step = self._chunk(b * s, fh, fw, dw)
@@ -243,7 +273,9 @@ class Grouping(nn.Module):
             parts.append(self._interior(buf, h, w, off))
         g = torch.relu(parts[0] if len(parts) == 1 else torch.cat(parts, 0))
         del parts
-        return self._with_border(g, idx, dw, bpw, bmw, c).reshape(b, s, h, w)
+        if band_fn is None:
+            return self._with_border(g, idx, dw, bpw, bmw, c).reshape(b, s, h, w)
+        return self._with_border_by(g, idx, dw, bpw, bmw, c, band_fn).reshape(b, s, h, w)
 
     def forward(self, bp: Tensor, bm: Tensor) -> Tensor:
         idx, dw, bpw, bmw = self.winners(bp, bm)

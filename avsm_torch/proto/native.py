@@ -34,7 +34,7 @@ from torch import Tensor
 
 from ..ops import normalization
 
-__all__ = ["available", "warm_up", "bo_winners", "grouping_planes", "itti_normalize", "cs_gain"]
+__all__ = ["available", "warm_up", "bo_winners", "grouping_planes", "band_input", "itti_normalize", "cs_gain"]
 
 _KERNELS: Dict[str, Any] = {}
 _LOCK = threading.Lock()
@@ -56,6 +56,7 @@ def _build() -> Dict[str, Any]:
     _KERNELS["bo_wta"] = _native_kernels.bo_wta
     _KERNELS["planes"] = _native_kernels.planes
     _KERNELS["rescale_maxima"] = _native_kernels.rescale_maxima
+    _KERNELS["band_input"] = _native_kernels.band_input
     _KERNELS["numba"] = _native_kernels.numba
     return _KERNELS
 
@@ -76,6 +77,7 @@ def warm_up(dtype: torch.dtype = torch.float32) -> None:
         1.0,
     )
     grouping_planes(idx, dw, n, 2, 2)
+    band_input(idx, dw, dw, dw, torch.zeros(1, 2 * n, 1, 1, dtype=dtype), [1, 1, 1, 1], 1.0)
     itti_normalize(torch.zeros(1, 1, 3, 3, dtype=dtype), 10.0)
     cs_gain(torch.zeros(1, 1, 3, 3, dtype=dtype), 10.0)
 
@@ -186,6 +188,49 @@ def grouping_planes(idx: Tensor, dw: Tensor, n: int, fh: int, fw: int, off: int 
             int(n),
             int(off),
             zero,
+            out.numpy(),
+        )
+    return out
+
+
+def band_input(idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor, c: Tensor, pad: List[int], w_b: float) -> Tensor:
+    """The padded input of the grouping terms on a block of a level:
+    ``F.pad(E, pad, mode="replicate") − (F.pad(I, pad) + c·border)`` as
+    :meth:`~avsm_torch.proto.grouping.Grouping._terms` builds it, in one pass (the same bits).
+
+    Args:
+        idx, dw, bpw, bmw: (B, S, 1, h, w) the block's winners (any strides).
+        c: (B·S, 2n, 1, 1) the padding values (w_b applied).
+        pad: [left, right, top, bottom].
+        w_b: the inhibition weight (applied to I where it is not 1).
+
+    Returns:
+        (B·S, 2n, h + top + bottom, w + left + right).
+    """
+    kernels = _build()
+    b, s, h, w = dw.shape[0], dw.shape[1], dw.shape[-2], dw.shape[-1]
+    n2 = c.shape[1]
+    out = torch.empty(b * s, n2, h + pad[2] + pad[3], w + pad[0] + pad[1], dtype=dw.dtype)
+    real = np.float64 if dw.dtype == torch.float64 else np.float32
+    with _LOCK:
+        _threads(kernels)
+        kernels["band_input"](
+            idx.reshape(b * s, h, w).contiguous().numpy(),
+            dw.reshape(b * s, h, w).contiguous().numpy(),
+            bpw.reshape(b * s, h, w).contiguous().numpy(),
+            bmw.reshape(b * s, h, w).contiguous().numpy(),
+            c.reshape(b * s, n2).contiguous().numpy(),
+            int(n2 // 2),
+            0,
+            int(h),
+            0,
+            int(w),
+            int(pad[2]),
+            int(pad[0]),
+            real(w_b),
+            bool(w_b != 1.0),
+            real(1.0),
+            real(0.0),
             out.numpy(),
         )
     return out
