@@ -36,6 +36,10 @@ __all__ = ["SpectralBank", "SPECTRAL_BUFFER_BYTES"]
 #: the small levels stay batched: whole frames 7-13 % faster than with 32 MiB from 128×256 to
 #: 480×640 (russell2014, avsm1), 3 % at 960×1920, with less memory.
 SPECTRAL_BUFFER_BYTES = 2 * 2**20
+#: Bound on the contiguous scratch through which a strided ``out`` receives all its planes in one
+#: copy (bytes): 44 MB for the second level of a 480×640 frame's side table; larger levels write
+#: group by group as before.
+SCRATCH_BYTES = 128 * 2**20
 
 
 class SpectralBank(nn.Module):
@@ -70,6 +74,7 @@ class SpectralBank(nn.Module):
         self.kh = int(kernels.shape[2])
         self.kw = int(kernels.shape[3])
         self.max_buffer_bytes = int(max_buffer_bytes)
+        self.scratch_bytes = int(SCRATCH_BYTES)
         self.dft_min_points = int(spectral.DFT_MIN_POINTS)
         self.tile = int(spectral.TILE)
         self.tile_min_points = int(spectral.TILE_MIN_POINTS)
@@ -139,9 +144,19 @@ class SpectralBank(nn.Module):
         else:
             items = 1
             kernels = max(1, min(self.n_out, self.max_buffer_bytes // (self.n_in * per_kernel)))
+        # A strided ``out`` (the pixel-major side table) whose planes fit in ``scratch_bytes``
+        # receives them in one copy from a contiguous scratch: each of its rows is then written
+        # once, not once per kernel group and input (level 2 of 480x640, 9 sub-channels: 26.8
+        # -> 20 ms).
+        whole = n * self.n_in * self.n_out * ho * wo * x.element_size()
+        strided = out.stride(-1) != 1 and whole <= self.scratch_bytes and not (torch.is_grad_enabled() and x.requires_grad)
+        dst = torch.empty(n, self.n_in, self.n_out, ho, wo, dtype=x.dtype, device=x.device) if strided else out
         for i in range(0, n, items):
-            xs = torch.fft.rfft2(x[i : i + items], s=[fh, fw]).unsqueeze(2)  # (n_i, C, 1, fh, fw')
+            i1 = min(n, i + items)
+            xs = torch.fft.rfft2(x[i:i1], s=[fh, fw]).unsqueeze(2)  # (n_i, C, 1, fh, fw')
             for j in range(0, self.n_out, kernels):
                 y = irfft2(xs * spec[:, j : j + kernels], fh, fw)
-                out[i : i + items, :, j : j + kernels] = y[..., :ho, :wo]
+                dst[i:i1, :, j : j + kernels] = y[..., :ho, :wo]
+        if strided:
+            out.copy_(dst)
         return out
