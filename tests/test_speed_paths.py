@@ -317,3 +317,23 @@ def test_float32_spectral_bank_on_fast_lengths_equals_conv2d():
     got = SpectralBank(k)(x.float(), "valid")[:, 0]
     assert got.shape == ref.shape
     assert float((got.double() - ref).abs().max()) <= 2e-6 * float(ref.abs().max())
+
+
+@pytest.mark.parametrize("dtype", [torch.complex64, torch.complex128])
+def test_spectral_product_sum_equals_the_torch_expression(dtype):
+    from avsm_torch.ops.spectral_sum import product_sum
+
+    g = torch.Generator().manual_seed(6)
+    s = torch.randn(3, 8, 37, 19, generator=g, dtype=dtype)
+    k = torch.randn(8, 37, 19, generator=g, dtype=dtype)
+    want = (s * k).sum(dim=1)
+    got = product_sum(s, k)
+    tol = 1e-5 if dtype == torch.complex64 else 1e-13
+    assert got.shape == want.shape and got.dtype == want.dtype
+    assert float((got - want).abs().max()) <= tol * float(want.abs().max())
+    # a plane-strided input (a slice) gives the values of its contiguous copy
+    assert torch.equal(product_sum(s[:, ::2], k[::2]), product_sum(s[:, ::2].contiguous(), k[::2].contiguous()))
+    # autograd keeps the torch expression
+    sg = s.clone().requires_grad_(True)
+    product_sum(sg, k).abs().sum().backward()
+    assert sg.grad is not None and sg.grad.shape == s.shape

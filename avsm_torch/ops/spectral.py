@@ -18,6 +18,7 @@ import torch
 from torch import Tensor, nn
 
 from ..precision import register_fixed
+from .spectral_sum import product_sum
 
 __all__ = ["smooth_size", "fft_size", "irfft2", "kernel_spectra", "tile_spans", "SpectralCorrelator", "SPECTRUM_CACHE_BYTES", "keep_spectrum", "TILE", "TILE_MIN_POINTS"]
 
@@ -221,9 +222,20 @@ class SpectralCorrelator(nn.Module):
         fh, fw = self.same_size(h, w, x.dtype == torch.float64)
         return self._same_from_spectrum(torch.fft.rfft2(x, s=[fh, fw]), fh, fw, h, w, x)
 
+    @torch.jit.unused
+    def _native_sum(self, spec: Tensor, kspec: Tensor) -> Tensor:
+        return product_sum(spec, kspec)
+
+    def _sum(self, spec: Tensor, kspec: Tensor) -> Tensor:
+        """Σ_c spec[:, c]·kspec[c] (:func:`~avsm_torch.ops.spectral_sum.product_sum` outside
+        TorchScript)."""
+        if not torch.jit.is_scripting():
+            return self._native_sum(spec, kspec)
+        return (spec * kspec).sum(dim=1)
+
     def _same_from_spectrum(self, spec: Tensor, fh: int, fw: int, h: int, w: int, x: Tensor) -> Tensor:
         """Σ_c of the planes' spectra times the centred kernel spectra, back to (N, h, w)."""
-        acc = (spec * self._centred_spectrum(fh, fw, x)).sum(dim=1)
+        acc = self._sum(spec, self._centred_spectrum(fh, fw, x))
         return irfft2(acc, fh, fw)[..., :h, :w]
 
     def _valid(self, x: Tensor) -> Tensor:
@@ -231,7 +243,7 @@ class SpectralCorrelator(nn.Module):
         fh = fft_size(hp, x.dtype == torch.float64)
         fw = fft_size(wp, x.dtype == torch.float64)
         spec = torch.fft.rfft2(x, s=[fh, fw])
-        acc = (spec * self._spectrum(fh, fw, x)).sum(dim=1)
+        acc = self._sum(spec, self._spectrum(fh, fw, x))
         y = irfft2(acc, fh, fw)
         return y[..., : hp - self.kh + 1, : wp - self.kw + 1]
 

@@ -33,6 +33,7 @@ import torch
 from torch import Tensor
 
 from ..ops import normalization
+from ..ops.spectral_sum import product_sum
 
 __all__ = ["available", "warm_up", "bo_winners", "grouping_planes", "band_input", "itti_normalize", "cs_gain"]
 
@@ -79,6 +80,8 @@ def warm_up(dtype: torch.dtype = torch.float32) -> None:
     grouping_planes(idx, dw, n, 2, 2)
     band_input(idx, dw, dw, dw, torch.zeros(1, 2 * n, 1, 1, dtype=dtype), [1, 1, 1, 1], 1.0)
     itti_normalize(torch.zeros(1, 1, 3, 3, dtype=dtype), 10.0)
+    cplx = torch.complex128 if dtype == torch.float64 else torch.complex64
+    product_sum(torch.zeros(1, 1, 1, 1, dtype=cplx), torch.zeros(1, 1, 1, dtype=cplx))
     cs_gain(torch.zeros(1, 1, 3, 3, dtype=dtype), 10.0)
 
 
