@@ -96,7 +96,10 @@ def test_batch_equals_singles(zoo):
     one = [zoo.maps("single" + str(i), 2, slice(i, i + 1)) for i in range(2)]
     for k, m in both.items():
         single = torch.cat([o[k] for o in one])
-        assert torch.allclose(m, single, rtol=1e-5, atol=1e-6 * float(single.abs().max())), k
+        # float32: batched and single transforms round differently (MKL), and the
+        # normalisations amplify that to a few 1e-6 of the peak (russell2014 at 96x128: 2.4e-6,
+        # on either FFT length rule); anything beyond 1e-5 would be a real difference
+        assert torch.allclose(m, single, rtol=1e-5, atol=1e-5 * float(single.abs().max())), k
 
 
 def test_double(zoo):
