@@ -236,3 +236,16 @@ def test_native_band_inputs_equal_the_torch_ones(w_b):
             torch.nan_to_num(native.band_input(*blk, c, [6, 6, 6, 0], w_b), nan=7.0),
             torch.nan_to_num(grp._band_input(*blk, c, [6, 6, 6, 0]), nan=7.0),
         )
+
+
+def test_native_kernels_keep_torchs_thread_count():
+    """numba's OpenMP pool resets the process's thread count when it starts; the kernels give
+    torch its own count back (a user's ``torch.set_num_threads(1)`` stays 1)."""
+    before = torch.get_num_threads()
+    model = avsm_torch.create_model("russell2014")
+    try:
+        torch.set_num_threads(1)
+        _run(model, torch.rand(1, 3, 64, 80), True)
+        assert torch.get_num_threads() == 1
+    finally:
+        torch.set_num_threads(before)

@@ -27,7 +27,8 @@ from .tracing import is_tracing
 __all__ = ["product_sum", "native_available"]
 
 _KERNEL: Dict[str, Any] = {}
-_LOCK = threading.Lock()
+#: one caller at a time in numba's thread pool (the core's kernels take the same lock)
+POOL_LOCK = threading.Lock()
 
 
 def native_available() -> bool:
@@ -89,8 +90,13 @@ def product_sum(spec: Tensor, kernels: Tensor) -> Tensor:
         return (spec * kernels).sum(dim=1)
     kernel = _kernel()
     out = torch.empty(spec.shape[0], spec.shape[2], spec.shape[3], dtype=spec.dtype)
-    with _LOCK:  # numba's thread pool takes one caller at a time
+    with POOL_LOCK:  # numba's thread pool takes one caller at a time
         numba = _KERNEL["numba"]
-        numba.set_num_threads(max(1, min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)))
-        kernel(spec.contiguous().numpy(), kernels.contiguous().numpy(), out.numpy())
+        n = torch.get_num_threads()
+        numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
+        try:
+            kernel(spec.contiguous().numpy(), kernels.contiguous().numpy(), out.numpy())
+        finally:
+            if torch.get_num_threads() != n:  # numba's OpenMP pool resets the process's count
+                torch.set_num_threads(n)
     return out

@@ -72,8 +72,7 @@ def component_boxes(mask: Tensor, wrap: bool = False) -> Tuple[Tensor, Tensor, T
     _load()
     m = mask.to(torch.bool).contiguous().view(torch.uint8)
     kernels = _core_native._build()
-    with _core_native._LOCK:  # numba's thread pool takes one caller at a time
-        _core_native._threads(kernels)
+    with _core_native._LOCK, _core_native._threads(kernels):  # numba's thread pool takes one caller at a time
         plane, x1, y1, x2, y2, area = _KERNEL["boxes"](m.numpy(), bool(wrap))
     f = torch.float32
     return (

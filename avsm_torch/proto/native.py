@@ -25,20 +25,22 @@ from __future__ import annotations
 
 import importlib.util
 import os
-import threading
-from typing import Any, Dict, List, Optional, Tuple
+from contextlib import contextmanager
+from typing import Any, Dict, Iterator, List, Optional, Tuple
 
 import numpy as np
 import torch
 from torch import Tensor
 
 from ..ops import normalization
+from ..ops import spectral_sum
 from ..ops.spectral_sum import product_sum
 
 __all__ = ["available", "warm_up", "bo_winners", "grouping_planes", "band_input", "itti_normalize", "cs_gain"]
 
 _KERNELS: Dict[str, Any] = {}
-_LOCK = threading.Lock()
+#: one caller at a time in numba's thread pool, shared with :mod:`~avsm_torch.ops.spectral_sum`
+_LOCK = spectral_sum.POOL_LOCK
 
 
 def available() -> bool:
@@ -85,9 +87,19 @@ def warm_up(dtype: torch.dtype = torch.float32) -> None:
     cs_gain(torch.zeros(1, 1, 3, 3, dtype=dtype), 10.0)
 
 
-def _threads(kernels: Dict[str, Any]) -> None:
+@contextmanager
+def _threads(kernels: Dict[str, Any]) -> Iterator[None]:
+    """numba's pool at torch's thread count for one kernel call, and torch's count kept: numba's
+    OpenMP layer resets the process's OpenMP thread count when it starts its pool (a
+    ``torch.set_num_threads(1)`` became 2 on a 2-core machine, all cores on a large one)."""
     numba = kernels["numba"]
-    numba.set_num_threads(max(1, min(torch.get_num_threads(), numba.config.NUMBA_NUM_THREADS)))
+    n = torch.get_num_threads()
+    numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
+    try:
+        yield
+    finally:
+        if torch.get_num_threads() != n:
+            torch.set_num_threads(n)
 
 
 def bo_winners(
@@ -142,8 +154,7 @@ def bo_winners(
         own = torch.empty(table.shape[1], 0, dtype=dtype)
     else:
         own = first.contiguous().view(table.shape[1], h * w)
-    with _LOCK:  # numba's thread pool takes one caller at a time
-        _threads(kernels)
+    with _LOCK, _threads(kernels):  # numba's thread pool takes one caller at a time
         kernels["bo_wta"](
             table.contiguous().numpy(),
             own.numpy(),
@@ -183,8 +194,7 @@ def grouping_planes(idx: Tensor, dw: Tensor, n: int, fh: int, fw: int, off: int 
     b, s, h, w = dw.shape[0], dw.shape[1], dw.shape[-2], dw.shape[-1]
     out = torch.empty(b * s, 2 * n, fh, fw, dtype=dw.dtype)
     zero = np.float64(0.0) if dw.dtype == torch.float64 else np.float32(0.0)
-    with _LOCK:
-        _threads(kernels)
+    with _LOCK, _threads(kernels):
         kernels["planes"](
             idx.reshape(b * s, h, w).contiguous().numpy(),
             dw.reshape(b * s, h, w).contiguous().numpy(),
@@ -215,8 +225,7 @@ def band_input(idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor, c: Tensor, pad
     n2 = c.shape[1]
     out = torch.empty(b * s, n2, h + pad[2] + pad[3], w + pad[0] + pad[1], dtype=dw.dtype)
     real = np.float64 if dw.dtype == torch.float64 else np.float32
-    with _LOCK:
-        _threads(kernels)
+    with _LOCK, _threads(kernels):
         kernels["band_input"](
             idx.reshape(b * s, h, w).contiguous().numpy(),
             dw.reshape(b * s, h, w).contiguous().numpy(),
@@ -252,8 +261,7 @@ def _rescale_maxima(x: Tensor, absolute: bool, m: float) -> Tuple[Tensor, Tensor
     ymax = torch.empty(lead + [1, 1], dtype=x.dtype)
     xmax = torch.empty(lead + [1, 1], dtype=x.dtype)
     real = np.float64 if x.dtype == torch.float64 else np.float32
-    with _LOCK:
-        _threads(kernels)
+    with _LOCK, _threads(kernels):
         kernels["rescale_maxima"](
             flat.numpy(),
             bool(absolute),
