@@ -5,7 +5,8 @@
     python tools/bench_core.py --baseline 21736d4 --baseline-max-mp 1.3   # old code beside the new
 
 For every model and frame size it prints ms/frame (the fastest of a few calls after a warm-up:
-on a shared machine, noise only ever adds time; two calls from 1 MP, one from 2.5 MP),
+on a shared machine, noise only ever adds time; two calls from 1 MP: on the largest frames the
+first call after the warm-up still grows the heap, the second runs as a video's frames do),
 ms per megapixel, the peak resident memory of a fresh process that ran only that size, and, where
 ``../shared/reference/visual/manifest.json`` records ``octave_seconds`` for that size, the speed-up
 over the original MATLAB reference under GNU Octave. Each size runs in its own subprocess, so the
@@ -136,7 +137,10 @@ def measure(tree: Path, name: str, h: int, w: int, dtype: str, threads: int, com
     ``native=False`` runs it with ``AVSM_NATIVE=0`` (the torch operators, or inductor's chains
     with ``compile_``, instead of the numba kernels)."""
     px = h * w
-    repeats = 5 if px <= 200_000 else 3 if px <= 1_000_000 else 2 if px <= 2_500_000 else 1
+    # two timed calls at least: the first call after the warm-up still grows the heap on the
+    # largest frames (3840x1920: 830 thousand page faults and 2.8 s of system time in it, none
+    # in the next), and a video's frames run in that steady state
+    repeats = 5 if px <= 200_000 else 3 if px <= 1_000_000 else 2
     args = [sys.executable, "-c", WORKER, str(tree), name, str(h), str(w), dtype, str(threads), str(repeats),
             "1" if compile_ else "0", "1" if shares else "0", "1" if TUNE_ALLOCATOR else "0"]
     try:
