@@ -720,3 +720,29 @@ def test_native_integral_lookup_equals_the_torch_arithmetic(monkeypatch):
         want = proposer._integral_at(ii, b, x, y)
         monkeypatch.undo()
         assert got.dtype == dt and torch.equal(got, want)
+
+
+@pytest.mark.parametrize("wrap", [False, True])
+def test_native_votes_equal_the_torch_blocks(monkeypatch, wrap):
+    """The numba vote (one pass over each box's band of areas) gives the torch version's scores
+    up to the rounding of its matrix-vector sums, on a few hundred boxes of two images with
+    duplicates, nested and seam-crossing boxes."""
+    from avsm_torch.proposals import native
+
+    if not native.available():
+        pytest.skip("numba is not installed (or AVSM_NATIVE=0)")
+    g = torch.Generator().manual_seed(13)
+    n = 300
+    xy = torch.rand(n, 2, generator=g) * torch.tensor([300.0, 200.0])
+    wh = 4.0 + torch.rand(n, 2, generator=g) * 80.0
+    boxes = torch.cat([xy, xy + wh], 1)
+    boxes[10:20] = boxes[0:10]  # identical boxes each vote
+    base = torch.rand(n, generator=g)
+    bidx = (torch.arange(n) >= 170).long()
+    p = ProtoObjectProposer(wrap=wrap)
+    got = p._vote(boxes, base, bidx, 2, 320.0)
+    monkeypatch.setattr(native, "available", lambda: False)
+    want = p._vote(boxes, base, bidx, 2, 320.0)
+    assert got.shape == want.shape and float(want.max()) == pytest.approx(1.0)
+    torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-6)
+    assert float((want > 0).float().mean()) == 1.0  # every box votes for itself

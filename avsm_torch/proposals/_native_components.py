@@ -206,3 +206,36 @@ def integral_at(ii, b, x, y, xlim, ylim, one, out):  # pragma: no cover - compil
         e = ii[bb, yi + 1, xi + 1]
         gx = one - fx
         out[t] = (a * gx + c * fx) * (one - fy) + (d * gx + e * fx) * fy
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def _iou(b, i, j, shift, zero):  # pragma: no cover - compiled
+    # the arithmetic of proposer._pair_iou, with box j moved by ``shift`` columns
+    ax1, ay1, ax2, ay2 = b[i, 0], b[i, 1], b[i, 2], b[i, 3]
+    bx1, by1, bx2, by2 = b[j, 0] + shift, b[j, 1], b[j, 2] + shift, b[j, 3]
+    iw = min(ax2, bx2) - max(ax1, bx1)
+    iw = zero if iw < zero else iw
+    ih = min(ay2, by2) - max(ay1, by1)
+    ih = zero if ih < zero else ih
+    inter = iw * ih
+    union = (ax2 - ax1) * (ay2 - ay1) + (bx2 - bx1) * (by2 - by1) - inter
+    return inter / union
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def vote(boxes, base, lo, hi, t, wrap, width, zero, out):  # pragma: no cover - compiled
+    """out[i] = Σ_j IoU_ij · base[j] over j in [lo[i], hi[i]) with IoU_ij > t (boxes sorted by
+    area; with ``wrap`` the IoU is the largest over the box j and its copies one width left and
+    right)."""
+    for i in range(boxes.shape[0]):
+        acc = zero
+        for j in range(lo[i], hi[i]):
+            iou = _iou(boxes, i, j, zero, zero)
+            if wrap:
+                a = _iou(boxes, i, j, width, zero)
+                c = _iou(boxes, i, j, -width, zero)
+                m = a if a > c else c
+                iou = iou if iou > m else m
+            if iou > t:
+                acc += iou * base[j]
+        out[i] = acc

@@ -19,7 +19,7 @@ from torch import Tensor
 
 from ..proto import native as _core_native
 
-__all__ = ["available", "warm_up", "component_boxes", "integral_at"]
+__all__ = ["available", "warm_up", "component_boxes", "integral_at", "vote"]
 
 _KERNEL: Dict[str, Any] = {}
 
@@ -35,6 +35,7 @@ def _load() -> None:
 
         _KERNEL["boxes"] = _native_components.component_boxes
         _KERNEL["integral_at"] = _native_components.integral_at
+        _KERNEL["vote"] = _native_components.vote
 
 
 def warm_up() -> None:
@@ -43,6 +44,30 @@ def warm_up() -> None:
     component_boxes(torch.ones(1, 2, 2, dtype=torch.bool), False)
     ii = torch.zeros(1, 3, 3)
     integral_at(ii, torch.zeros(1, dtype=torch.int64), torch.zeros(1), torch.zeros(1))
+    box = torch.tensor([[0.0, 0.0, 1.0, 1.0]])
+    vote(box, torch.ones(1), torch.zeros(1, dtype=torch.int64), torch.ones(1, dtype=torch.int64), 0.5, False, 1.0)
+
+
+def vote(boxes: Tensor, base: Tensor, lo: Tensor, hi: Tensor, t: float, wrap: bool, width: float) -> Tensor:
+    """The IoU-weighted votes of :meth:`~avsm_torch.proposals.proposer.ProtoObjectProposer._vote`
+    for one image: Σ_j IoU_ij · base_j over j in [lo_i, hi_i) with IoU_ij > t, boxes (N, 4) sorted
+    by area. The IoUs are :func:`~avsm_torch.proposals.proposer._pair_iou`'s arithmetic; the sum runs
+    in index order (the torch version's matrix-vector product rounds differently, ~1e-7)."""
+    _load()
+    real = np.float64 if boxes.dtype == torch.float64 else np.float32
+    out = torch.empty(boxes.shape[0], dtype=boxes.dtype)
+    _KERNEL["vote"](
+        boxes.contiguous().numpy(),
+        base.to(boxes.dtype).contiguous().numpy(),
+        lo.to(torch.int64).contiguous().numpy(),
+        hi.to(torch.int64).contiguous().numpy(),
+        real(t),
+        bool(wrap),
+        real(width),
+        real(0.0),
+        out.numpy(),
+    )
+    return out
 
 
 def integral_at(ii: Tensor, b: Tensor, x: Tensor, y: Tensor) -> Tensor:
