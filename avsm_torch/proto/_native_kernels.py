@@ -6,6 +6,27 @@ from numba import njit, prange
 __all__ = ["bo_wta", "planes", "rescale_maxima"]
 
 
+@njit(cache=True, nogil=True, boundscheck=False, inline="always")
+def _responses(sa, sb, e, alpha, one, zero):  # pragma: no cover - compiled
+    """B⁺, B⁻ of one pixel and orientation from its side sums (the side kernels carry the ½) and
+    edge energy e, as BorderOwnership.responses computes them."""
+    t1 = sa + sb
+    t2 = sb - sa
+    if alpha != one:
+        t1 = t1 * alpha
+        t2 = t2 * alpha
+    p1 = (t1 + one) * e
+    p2 = (t2 + one) * e
+    m2 = (-t2 + one) * e
+    m1 = (-t1 + one) * e
+    # relu as torch's: NaN passes through
+    p1 = zero if p1 <= zero else p1
+    p2 = zero if p2 <= zero else p2
+    m2 = zero if m2 <= zero else m2
+    m1 = zero if m1 <= zero else m1
+    return p1 + p2, m2 + m1
+
+
 @njit(parallel=True, cache=True, nogil=True, boundscheck=False)
 def bo_wta(table, first, bag, start, w, edge, source, alpha, one, zero, n, idx_out, dw_out, bp_out, bm_out, cpart):  # pragma: no cover - compiled
     """One level's cross-scale sums, BO responses, winner-take-all and padding values; with
@@ -65,45 +86,14 @@ def bo_wta(table, first, bag, start, w, edge, source, alpha, one, zero, n, idx_o
                     # the first level of 480x640)
                     if o == 0:
                         for x in range(w):
-                            t1 = sa[x] + sb[x]
-                            t2 = sb[x] - sa[x]
-                            if alpha != one:
-                                t1 = t1 * alpha
-                                t2 = t2 * alpha
-                            e = ed[x]
-                            p1 = (t1 + one) * e
-                            p2 = (t2 + one) * e
-                            m2 = (-t2 + one) * e
-                            m1 = (-t1 + one) * e
-                            # relu as torch's: NaN passes through
-                            p1 = zero if p1 <= zero else p1
-                            p2 = zero if p2 <= zero else p2
-                            m2 = zero if m2 <= zero else m2
-                            m1 = zero if m1 <= zero else m1
-                            bp = p1 + p2
-                            bm = m2 + m1
+                            bp, bm = _responses(sa[x], sb[x], ed[x], alpha, one, zero)
                             best[x] = abs(bp - bm)
                             bpw[x] = bp
                             bmw[x] = bm
                             won[x] = 0
                     else:
                         for x in range(w):
-                            t1 = sa[x] + sb[x]
-                            t2 = sb[x] - sa[x]
-                            if alpha != one:
-                                t1 = t1 * alpha
-                                t2 = t2 * alpha
-                            e = ed[x]
-                            p1 = (t1 + one) * e
-                            p2 = (t2 + one) * e
-                            m2 = (-t2 + one) * e
-                            m1 = (-t1 + one) * e
-                            p1 = zero if p1 <= zero else p1
-                            p2 = zero if p2 <= zero else p2
-                            m2 = zero if m2 <= zero else m2
-                            m1 = zero if m1 <= zero else m1
-                            bp = p1 + p2
-                            bm = m2 + m1
+                            bp, bm = _responses(sa[x], sb[x], ed[x], alpha, one, zero)
                             mag = abs(bp - bm)
                             # strict '>': ties keep the lowest orientation; the running
                             # maximum propagates NaN as torch.maximum does
