@@ -136,32 +136,24 @@ def fft_size(n: int, double: bool = False) -> int:
         return smooth_size(n)
     m = max(int(n), 1)
     step = 8 if m >= 64 else 2
-    found = False
-    while not found:
-        r = m
-        for p in [2, 3, 5, 7]:
-            while r % p == 0:
-                r = r // p
-        if r == 1 and m % step == 0:
-            found = True
-        else:
-            m += 1
+    while not (m % step == 0 and _smooth(m, [2, 3, 5, 7])):
+        m += 1
     return m
+
+
+def _smooth(m: int, primes: List[int]) -> bool:
+    """True where m has no prime factors but ``primes``."""
+    for p in primes:
+        while m % p == 0:
+            m = m // p
+    return m == 1
 
 
 def smooth_size(n: int) -> int:
     """Smallest m >= n whose only prime factors are 2, 3 and 5."""
     m = max(int(n), 1)
-    found = False
-    while not found:
-        r = m
-        for p in [2, 3, 5]:
-            while r % p == 0:
-                r = r // p
-        if r == 1:
-            found = True
-        else:
-            m += 1
+    while not _smooth(m, [2, 3, 5]):
+        m += 1
     return m
 
 

@@ -14,29 +14,17 @@ captured graphs use the torch operators.
 """
 from __future__ import annotations
 
-import importlib.util
-import os
-import threading
 from typing import Any, Dict
 
 import torch
 from torch import Tensor
 
+from . import numba_pool
 from .tracing import is_tracing
 
-__all__ = ["product_sum", "native_available"]
+__all__ = ["product_sum"]
 
 _KERNEL: Dict[str, Any] = {}
-#: one caller at a time in numba's thread pool (the core's kernels take the same lock)
-POOL_LOCK = threading.Lock()
-
-
-def native_available() -> bool:
-    """True where numba is installed and ``AVSM_NATIVE`` is not ``0`` (as
-    :func:`avsm_torch.proto.native.available`)."""
-    if os.environ.get("AVSM_NATIVE", "1").strip().lower() in ("0", "false", "no", "off"):
-        return False
-    return importlib.util.find_spec("numba") is not None
 
 
 def _kernel() -> Any:
@@ -72,7 +60,7 @@ def _native_here(spec: Tensor, kernels: Tensor) -> bool:
         return False
     if spec.dim() != 4 or kernels.dim() != 3 or spec.shape[1] != kernels.shape[0] or spec.shape[1] < 1:
         return False
-    return not is_tracing() and native_available()
+    return not is_tracing() and numba_pool.available()
 
 
 def product_sum(spec: Tensor, kernels: Tensor) -> Tensor:
@@ -90,13 +78,6 @@ def product_sum(spec: Tensor, kernels: Tensor) -> Tensor:
         return (spec * kernels).sum(dim=1)
     kernel = _kernel()
     out = torch.empty(spec.shape[0], spec.shape[2], spec.shape[3], dtype=spec.dtype)
-    with POOL_LOCK:  # numba's thread pool takes one caller at a time
-        numba = _KERNEL["numba"]
-        n = torch.get_num_threads()
-        numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
-        try:
-            kernel(spec.contiguous().numpy(), kernels.contiguous().numpy(), out.numpy())
-        finally:
-            if torch.get_num_threads() != n:  # numba's OpenMP pool resets the process's count
-                torch.set_num_threads(n)
+    with numba_pool.LOCK, numba_pool.threads(_KERNEL["numba"]):
+        kernel(spec.contiguous().numpy(), kernels.contiguous().numpy(), out.numpy())
     return out

@@ -217,25 +217,27 @@ def rescale_maxima(x, absolute, m, tenth, one, zero, nan_v, y_out, z_out, counts
 
 
 @njit(parallel=True, cache=True, nogil=True, boundscheck=False)
-def band_input(idx, dw, bpw, bmw, c, n, ra, rb, ca, cb, pt, pl, w_b, scaled, one, zero, out):  # pragma: no cover - compiled
-    """The padded input pad_rep(E) − (pad_0(I) + c·border) of the grouping terms on the block
-    rows [ra, rb) × columns [ca, cb) of a level (idx, dw, bpw, bmw: (N, h, w)), padded by pt rows
-    above and pl columns left (and whatever ``out`` (N, 2n, ho, wo) leaves below and right): the
-    torch expression of :meth:`~avsm_torch.proto.grouping.Grouping._terms`, operation for operation
-    (masks as 0/1 products, so NaN and inf reach every plane as they do there)."""
+def band_input(idx, dw, bpw, bmw, c, n, pt, pl, w_b, scaled, one, zero, out):  # pragma: no cover - compiled
+    """The padded input pad_rep(E) − (pad_0(I) + c·border) of the grouping terms on a block
+    (idx, dw, bpw, bmw: (N, h, w)), padded by pt rows above and pl columns left (and whatever
+    ``out`` (N, 2n, ho, wo) leaves below and right): the torch expression of
+    :meth:`~avsm_torch.proto.grouping.Grouping._terms`, operation for operation (masks as 0/1
+    products, so NaN and inf reach every plane as they do there)."""
     items = out.shape[0]
     ho = out.shape[2]
     wo = out.shape[3]
+    h = dw.shape[1]
+    w = dw.shape[2]
     for t in prange(items * ho):
         i = t // ho
         y = t - i * ho
-        sy = y - pt + ra
-        in_y = sy >= ra and sy < rb
-        cy = min(max(sy, ra), rb - 1)
+        sy = y - pt
+        in_y = sy >= 0 and sy < h
+        cy = min(max(sy, 0), h - 1)
         for x in range(wo):
-            sx = x - pl + ca
-            inside = in_y and sx >= ca and sx < cb
-            cx = min(max(sx, ca), cb - 1)
+            sx = x - pl
+            inside = in_y and sx >= 0 and sx < w
+            cx = min(max(sx, 0), w - 1)
             o_e = idx[i, cy, cx]
             d_e = dw[i, cy, cx]
             gt_e = one if d_e > zero else zero

@@ -23,31 +23,25 @@ graphs use the torch path.
 """
 from __future__ import annotations
 
-import importlib.util
-import os
-from contextlib import contextmanager
-from typing import Any, Dict, Iterator, List, Optional, Tuple
+from typing import Any, ContextManager, Dict, List, Optional, Tuple
 
 import numpy as np
 import torch
 from torch import Tensor
 
-from ..ops import normalization
-from ..ops import spectral_sum
+from ..ops import normalization, numba_pool
 from ..ops.spectral_sum import product_sum
 
 __all__ = ["available", "warm_up", "bo_winners", "grouping_planes", "band_input", "itti_normalize", "cs_gain"]
 
 _KERNELS: Dict[str, Any] = {}
-#: one caller at a time in numba's thread pool, shared with :mod:`~avsm_torch.ops.spectral_sum`
-_LOCK = spectral_sum.POOL_LOCK
+#: one caller at a time in numba's thread pool (:mod:`~avsm_torch.ops.numba_pool`)
+_LOCK = numba_pool.LOCK
 
 
 def available() -> bool:
     """True where numba is installed and ``AVSM_NATIVE`` is not ``0``."""
-    if os.environ.get("AVSM_NATIVE", "1").strip().lower() in ("0", "false", "no", "off"):
-        return False
-    return importlib.util.find_spec("numba") is not None
+    return numba_pool.available()
 
 
 def _build() -> Dict[str, Any]:
@@ -87,19 +81,10 @@ def warm_up(dtype: torch.dtype = torch.float32) -> None:
     cs_gain(torch.zeros(1, 1, 3, 3, dtype=dtype), 10.0)
 
 
-@contextmanager
-def _threads(kernels: Dict[str, Any]) -> Iterator[None]:
-    """numba's pool at torch's thread count for one kernel call, and torch's count kept: numba's
-    OpenMP layer resets the process's OpenMP thread count when it starts its pool (a
-    ``torch.set_num_threads(1)`` became 2 on a 2-core machine, all cores on a large one)."""
-    numba = kernels["numba"]
-    n = torch.get_num_threads()
-    numba.set_num_threads(max(1, min(n, numba.config.NUMBA_NUM_THREADS)))
-    try:
-        yield
-    finally:
-        if torch.get_num_threads() != n:
-            torch.set_num_threads(n)
+def _threads(kernels: Dict[str, Any]) -> ContextManager[None]:
+    """numba's pool at torch's thread count for one call, torch's count kept
+    (:func:`~avsm_torch.ops.numba_pool.threads`)."""
+    return numba_pool.threads(kernels["numba"])
 
 
 def bo_winners(
@@ -233,10 +218,6 @@ def band_input(idx: Tensor, dw: Tensor, bpw: Tensor, bmw: Tensor, c: Tensor, pad
             bmw.reshape(b * s, h, w).contiguous().numpy(),
             c.reshape(b * s, n2).contiguous().numpy(),
             int(n2 // 2),
-            0,
-            int(h),
-            0,
-            int(w),
             int(pad[2]),
             int(pad[0]),
             real(w_b),
